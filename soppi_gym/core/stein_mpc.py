@@ -8,7 +8,9 @@ runs L iterations of:
     costs     C_ij = Σ_t L(x_{t+1}, U_ij,t) + φ(x_H)
     score     s_i = Σ_j softmax_j(-C_ij / λ) ε_ij / σ²  +  ∇ log p(θ_i)                 ("score" mode)
               s_i = -∇_θ C(θ_i) / λ  +  ∇ log p(θ_i)   (autograd through the dynamics)  ("autograd" mode)
-    SVGD      θ_i ← clamp(θ_i + ε (1/N) Σ_j [k(θ_j, θ_i) s_j + ∇_{θ_j} k(θ_j, θ_i)])
+    SVGD      φ_i = (1/N) Σ_j [k(θ_j, θ_i) s_j + ∇_{θ_j} k(θ_j, θ_i)]
+              θ_i ← clamp(θ_i + ε φ_i)  ("sgd", score mode's default)  or an Adam step along φ
+              with learning rate ε  ("adam", autograd mode's default; see soppi_gym.core.optim)
 
 with the RBF kernel over whole flattened sequences, bandwidth ``median_{i<j} ‖θ_i − θ_j‖² / log(N + 1)``
 (or fixed). The prior p is the Gaussian mixture ``(1/N) Σ_k N(μ_k, σ_p² I)`` centred on the particles
@@ -22,8 +24,10 @@ far from the others (kernel ≈ identity) moves exactly as MPPI's update (per ac
 starts at U = 0 and
 the others are drawn from the prior, so ``N=1, L=1`` without prior (``prior_sigma=inf``) reproduces
 MPPI exactly; autograd mode bounds actions with a straight-through clamp (forward clamped, gradient
-passed through) so that clamping never zeroes gradients, and its score is ``-∇C/λ`` (so the step acts
-on ``∇C / λ``), ranking particles by the cost of the sequences it returns. In the PlanDiagnostics of
+passed through) so that clamping never zeroes gradients, its score is ``-∇C/λ``, and it iterates with
+Adam at learning rate 0.05 (the paper's "learning rate 0.05 over 100 iterations", read as the public
+SVMPC code's Adam; a plain step of 0.05 on ``∇C/λ`` barely moves the particles), ranking particles by
+the cost of the sequences it returns. In the PlanDiagnostics of
 autograd mode the "samples" are the N particles. With ``iterations > 1`` in score mode, a prior as
 wide as the noise pulls each iteration back toward the step's start: raise ``prior_sigma`` with L.
 """
@@ -37,6 +41,7 @@ from torch import Tensor
 
 from soppi_gym.core.gradients import sequence_cost_gradient
 from soppi_gym.core.kernels import median_bandwidth, svgd_direction
+from soppi_gym.core.optim import AscentOptimizer
 from soppi_gym.core.planner import Planner
 from soppi_gym.core.rollout import rollout_costs, rollout_states
 from soppi_gym.core.sampling import clamp_actions, sample_noise
@@ -71,6 +76,10 @@ class SteinMPCPlanner(Planner):
             self.iterations = config.iterations
         else:
             self.iterations = 1 if config.grad_mode == "score" else 100
+        if config.optimizer is not None:
+            self.optimizer = config.optimizer
+        else:
+            self.optimizer = "sgd" if config.grad_mode == "score" else "adam"
         prior = config.prior_sigma if config.prior_sigma is not None else math.sqrt(sigma2)
         self.prior_sigma = float(prior)
 
@@ -102,6 +111,7 @@ class SteinMPCPlanner(Planner):
         centres = plan_state.nominal  # the prior's mixture centres: the particles the step starts from
         particles = centres.clone()
         N, H, nu = particles.shape
+        optimizer = AscentOptimizer(self.optimizer, self.step_size)
         with torch.no_grad():
             for _ in range(self.iterations):
                 if self.config.grad_mode == "score":
@@ -113,7 +123,7 @@ class SteinMPCPlanner(Planner):
                     particles.reshape(N, -1), subsample=N
                 )
                 phi = svgd_direction(particles.reshape(N, -1), score.reshape(N, -1), bandwidth).view(N, H, nu)
-                moved = clamp_actions(torch.addcmul(particles, phi, self.step_size), self.action_low, self.action_high)
+                moved = clamp_actions(optimizer.step(particles, phi), self.action_low, self.action_high)
                 particles = torch.where(torch.isfinite(moved), moved, particles)
             if self.config.grad_mode == "autograd":  # rank (and report) the particles actually returned
                 final_costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, particles),

@@ -5,7 +5,8 @@ One guide particle g [H, nu], kept (and shifted) across control steps, seeks a m
 distribution; MPPI then samples around the previous solution with a covariance fitted to the guide's
 path. Each control step:
 
-    guide     for l = 1..L:  g ← clamp(g + η s(g))      ("SVGD" with one particle: no kernel, no repulsion)
+    guide     for l = 1..L:  g ← clamp(g + η s(g))      ("SVGD" with one particle: no kernel, no repulsion;
+                             autograd mode: an Adam step along s with learning rate η instead)
               s(g) = Σ_j softmax_j(-C_j / λ) ε_j / σ_g²,  ε_j ~ N(0, σ_g²)   (sampled score, "score" mode)
               s(g) = -∇_g C(g) / λ                       (autograd through the dynamics, "autograd" mode)
     nominal   μ = the lowest-cost iterate g_l (l = 0..L)
@@ -21,7 +22,8 @@ of each iteration (zero noise), plus one rollout for the final guide; the nomina
 of all iterates, the start included (the reference code takes the final guide); the fitted σ_t is a
 cost-weighted standard deviation of the iterates with the planner's λ (the reference code has a
 separate fitting temperature); the guide's gradient samples are not pulled toward the previous
-solution; in autograd mode the score is ``-∇C/λ``.
+solution; in autograd mode the score is ``-∇C/λ`` and the guide iterates with Adam at learning rate
+0.05 (the SOPPI paper's setting, read as in :mod:`soppi_gym.core.optim`).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import torch
 from torch import Tensor
 
 from soppi_gym.core.gradients import sequence_cost_gradient
+from soppi_gym.core.optim import AscentOptimizer
 from soppi_gym.core.planner import Planner
 from soppi_gym.core.rollout import rollout_costs, rollout_states
 from soppi_gym.core.sampling import clamp_actions, sample_noise, shift_plan
@@ -61,6 +64,10 @@ class SVGMPPIPlanner(Planner):
             self.iterations = config.guide_iterations
         else:
             self.iterations = 10 if config.grad_mode == "score" else 100
+        if config.optimizer is not None:
+            self.optimizer = config.optimizer
+        else:
+            self.optimizer = "sgd" if config.grad_mode == "score" else "adam"
 
     def initial_state(self, seed: int | None = None) -> PlanState:
         """U = 0 and guide = 0 (clamped into the bounds); generator seeded with ``seed``."""
@@ -81,13 +88,14 @@ class SVGMPPIPlanner(Planner):
         generator = self._copy_generator(plan_state.generator)
         nominal = plan_state.nominal
         guide = plan_state.carry.get("guide", self._zero_plan())
+        optimizer = AscentOptimizer(self.optimizer, self.guide_step)
         with torch.no_grad():
             iterates, iterate_costs = [], []
             for _ in range(self.iterations):
                 score, guide_cost = self._guide_score(x0, guide, generator)
                 iterates.append(guide)
                 iterate_costs.append(guide_cost)
-                moved = clamp_actions(torch.addcmul(guide, score, self.guide_step), self.action_low, self.action_high)
+                moved = clamp_actions(optimizer.step(guide, score), self.action_low, self.action_high)
                 guide = torch.where(torch.isfinite(moved), moved, guide)
             iterates.append(guide)
             iterate_costs.append(self._sequence_cost(x0, guide))

@@ -25,6 +25,7 @@ __all__ = [
     "GradMode",
     "GradientSource",
     "MPPIConfig",
+    "Optimizer",
     "PlanDiagnostics",
     "PlanState",
     "SOPPIConfig",
@@ -35,6 +36,11 @@ __all__ = [
 ]
 
 UpdateRule = Literal["noise", "samples"]
+
+Optimizer = Literal["sgd", "adam"]
+"""How the baselines' iterations move their particles along a direction d (SVGD direction or score):
+``"sgd"``: ``θ ← θ + ε d``; ``"adam"``: Adam (Kingma and Ba 2015) ascending d with learning rate ε,
+a fresh Adam state every control step. See :mod:`soppi_gym.core.optim`."""
 """How the weights update the plan.
 
 ``"noise"``: Algorithm 1 read literally, ``u* = U + Σ_k w_k ε^k`` with the original, unclamped noise ε.
@@ -116,6 +122,11 @@ def _check_number(name: str, value: object, *, positive: bool, minimum: float = 
     if not ok or (value <= minimum if positive else value < minimum):
         expected = f"a finite number > {minimum:g}" if positive else f"a finite number >= {minimum:g}"
         raise ValueError(f"{name} must be {expected}, got {value!r}")
+
+
+def _check_optimizer(value: object) -> None:
+    if value is not None and value not in ("sgd", "adam"):
+        raise ValueError(f"optimizer must be 'sgd', 'adam' or None, got {value!r}")
 
 
 def _as_float_tuple(name: str, value: float | Sequence[float] | None) -> tuple[float, ...] | None:
@@ -232,8 +243,11 @@ class SteinMPCConfig(PlannerConfig):
     iterations: int | None = None
     """L, SVGD iterations per control step. None: 1 in ``"score"`` mode, 100 in ``"autograd"`` mode."""
     step_size: float | None = None
-    """ε of ``θ ← θ + ε φ``. None: ``N σ²`` in ``"score"`` mode (a lone particle moves as MPPI's update),
-    0.05 in ``"autograd"`` mode (the SOPPI paper's learning rate)."""
+    """ε of ``θ ← θ + ε φ`` (or Adam's learning rate). None: ``N σ²`` in ``"score"`` mode (a lone particle
+    moves as MPPI's update), 0.05 in ``"autograd"`` mode (the SOPPI paper's learning rate)."""
+    optimizer: Optimizer | None = None
+    """How an iteration moves the particles along φ. None: ``"sgd"`` in ``"score"`` mode (the original),
+    ``"adam"`` in ``"autograd"`` mode (as the public SVMPC code; see :mod:`soppi_gym.core.optim`)."""
     prior_sigma: float | None = None
     """σ_p of each mixture component of the prior (and of the initial particles). None: ``noise_sigma``;
     ``math.inf``: no prior."""
@@ -256,6 +270,7 @@ class SteinMPCConfig(PlannerConfig):
             raise ValueError(f"prior_sigma must be > 0 (math.inf for no prior) or None, got {self.prior_sigma!r}")
         if self.bandwidth is not None:
             _check_number("bandwidth", self.bandwidth, positive=True)
+        _check_optimizer(self.optimizer)
         if self.grad_mode not in ("score", "autograd"):
             raise ValueError(f"grad_mode must be 'score' or 'autograd', got {self.grad_mode!r}")
         if self.num_samples < self.num_particles and self.grad_mode == "score":
@@ -275,7 +290,11 @@ class SVGMPPIConfig(MPPIConfig):
     guide_iterations: int | None = None
     """L, guide updates per control step. None: 10 (``"score"``) or 100 (``"autograd"``)."""
     guide_step_size: float | None = None
-    """η of ``g ← g + η s``. None: ``σ_g² / 2`` (``"score"``: a damped MPPI step) or 0.05 (``"autograd"``)."""
+    """η of ``g ← g + η s`` (or Adam's learning rate). None: ``σ_g² / 2`` (``"score"``: a damped MPPI step)
+    or 0.05 (``"autograd"``)."""
+    optimizer: Optimizer | None = None
+    """How an iteration moves the guide along s. None: ``"sgd"`` in ``"score"`` mode (the original),
+    ``"adam"`` in ``"autograd"`` mode (see :mod:`soppi_gym.core.optim`)."""
     guide_noise_sigma: float | None = None
     """σ_g of the guide's gradient samples. None: ``noise_sigma``."""
     sigma_range: tuple[float, float] = (0.3, 3.0)
@@ -301,6 +320,7 @@ class SVGMPPIConfig(MPPIConfig):
         numeric = all(isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) for v in low_high)
         if len(low_high) != 2 or not numeric or not 0 < low_high[0] <= low_high[1]:
             raise ValueError(f"sigma_range must be (lo, hi) with 0 < lo <= hi, got {self.sigma_range!r}")
+        _check_optimizer(self.optimizer)
         _check_number("prior_weight", self.prior_weight, positive=False)
         if self.prior_weight > 1:
             raise ValueError(f"prior_weight must be in [0, 1], got {self.prior_weight!r}")

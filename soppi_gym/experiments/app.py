@@ -1,0 +1,226 @@
+"""One experiment run from a resolved config: build the env and agent, run the episode, write
+``result.json`` atomically. The Hydra entry point (``python -m soppi_gym``) calls :func:`run_experiment`.
+
+The config is the app's (``soppi_gym/hydra_configs/config.yaml``): ``agent`` (``name``, ``label`` and the
+planner's hyperparameters, ``null`` meaning the env's tuned value or the planner's default), ``env``
+(``name``, ``id``, ``kwargs``, ``metrics``), ``seed``, ``episode_steps``, ``overwrite``, ``progress``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import soppi_gym  # noqa: F401  (registers the envs)
+from soppi_gym.agents import AGENTS
+from soppi_gym.agents.sb3 import SB3Agent
+from soppi_gym.experiments.metrics import cartpole_metrics
+from soppi_gym.experiments.results import RESULT_FILE, load_result, write_json_atomic
+from soppi_gym.experiments.runner import EpisodeResult, run_episode
+
+__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "agent_label", "build_agent", "run_experiment"]
+
+log = logging.getLogger(__name__)
+
+DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "stein_mpc": "Stein MPC", "svg_mppi": "SVG-MPPI", "sb3": "SB3"}
+"""How reports name each agent."""
+
+_NOT_HYPERPARAMETERS = ("name", "label")
+_SB3_KEYS = ("path", "algo", "vecnormalize", "deterministic", "device", "seed")
+_FIRST_ACTION_STEPS = (0, 25, 50, 100)  # t = 0, 0.5, 1, 2 s at dt = 0.02
+_FIRST_ACTION_SAMPLES = 1000
+
+
+def _cartpole_task_metrics(episode: EpisodeResult) -> dict[str, float | None]:
+    m = cartpole_metrics(episode.states, episode.dt)
+    return {
+        "mse_x": m["mse_x"],
+        "mse_theta": m["mse_theta"],
+        "ts_x_0.25": m["t_settle_x_0.25m"],
+        "ts_x_0.5": m["t_settle_x_0.5m"],
+        "ts_theta_2": m["t_settle_theta_2pct"],
+        "ts_theta_5": m["t_settle_theta_5pct"],
+        "ts_theta_10": m["t_settle_theta_10pct"],
+    }
+
+
+def _return_metrics(episode: EpisodeResult) -> dict[str, float | None]:
+    return {"return": episode.total_reward, "length": float(len(episode.actions))}
+
+
+TASK_METRICS: dict[str, Callable[[EpisodeResult], dict[str, float | None]]] = {
+    "cartpole": _cartpole_task_metrics,
+    "return": _return_metrics,
+}
+"""The env config's ``metrics`` names one of these; every run also gets ``ms_per_step``."""
+
+
+def _planner_fields(name: str) -> list[str]:
+    return [f.name for f in dataclasses.fields(AGENTS[name].config_class)]
+
+
+def _plain(value: Any) -> Any:
+    # OmegaConf containers to Python; lists to tuples (the configs take sequences)
+    if hasattr(value, "items"):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig":
+        return tuple(_plain(v) for v in value)
+    return value
+
+
+def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
+    """The agent an ``agent`` config describes, for ``env``.
+
+    Planner agents take every non-null key except ``name`` and ``label`` as a hyperparameter; an
+    unknown key raises ``ValueError`` listing the valid ones. ``name: sb3`` loads a saved SB3 model.
+    """
+    agent_config = _plain(dict(agent_config))
+    name = agent_config.get("name")
+    valid = sorted([*AGENTS, "sb3"])
+    if name not in valid:
+        raise ValueError(f"unknown agent {name!r}; expected one of {valid}")
+    if name == "sb3":
+        unknown = sorted(set(agent_config) - {*_NOT_HYPERPARAMETERS, *_SB3_KEYS})
+        if unknown:
+            raise ValueError(f"unknown key(s) {unknown} for agent sb3; valid: {sorted(_SB3_KEYS)}")
+        return SB3Agent.load(agent_config["path"], algo=agent_config.get("algo"),
+                             vecnormalize=agent_config.get("vecnormalize"),
+                             device=agent_config.get("device") or "cpu",
+                             deterministic=bool(agent_config.get("deterministic", True)))
+    fields = _planner_fields(name)
+    hyperparameters = {k: v for k, v in agent_config.items() if k not in _NOT_HYPERPARAMETERS and v is not None}
+    unknown = sorted(set(hyperparameters) - set(fields))
+    if unknown:
+        raise ValueError(f"unknown hyperparameter(s) {unknown} for agent {name}; valid: {fields}")
+    return AGENTS[name](env, **hyperparameters)
+
+
+def agent_label(agent_config: Mapping[str, Any], agent: Any) -> str:
+    """The row name of a run in reports: ``agent.label`` if set, else e.g. ``"SOPPI H=80, K=500, update=noise"``
+    (the planner's actual H and K, its update rule or gradient mode)."""
+    if agent_config.get("label"):
+        return str(agent_config["label"])
+    name = agent_config["name"]
+    if name == "sb3":
+        return f"SB3 {type(agent.model).__name__}"
+    config = agent.config
+    parts = [f"H={config.horizon}", f"K={config.num_samples}"]
+    if hasattr(config, "update"):
+        parts.append(f"update={config.update}")
+    if hasattr(config, "grad_mode"):
+        parts.append(config.grad_mode)
+    return f"{DISPLAY_NAMES[name]} " + ", ".join(parts)
+
+
+def _first_actions(agent: Any) -> dict[str, Any] | None:
+    """The candidate first actions of the last step and their weights (at most 1000, heaviest first)."""
+    diagnostics = getattr(agent, "last_diagnostics", None)
+    if diagnostics is None:
+        return None
+    values = diagnostics.samples[:, 0].detach().cpu().double().numpy()
+    weights = diagnostics.weights.detach().cpu().double().numpy().reshape(-1)
+    if weights.shape[0] != values.shape[0]:
+        return None
+    keep = np.argsort(-weights)[:_FIRST_ACTION_SAMPLES]
+    return {"actions": values[keep], "weights": weights[keep]}
+
+
+class _RecordingAgent:
+    """Passes ``predict`` through and keeps the candidate first actions at the chosen steps."""
+
+    def __init__(self, agent: Any, steps: tuple[int, ...]) -> None:
+        self.agent = agent
+        self.steps = steps
+        self.count = 0
+        self.first_actions: dict[str, Any] = {}
+
+    @property
+    def last_diagnostics(self) -> Any:
+        return getattr(self.agent, "last_diagnostics", None)
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
+        result = self.agent.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        if self.count in self.steps:
+            record = _first_actions(self.agent)
+            if record is not None:
+                self.first_actions[str(self.count)] = record
+        self.count += 1
+        return result
+
+
+def _resolved(cfg: Any) -> dict[str, Any]:
+    try:
+        from omegaconf import OmegaConf
+
+        if OmegaConf.is_config(cfg):
+            return OmegaConf.to_container(cfg, resolve=True)
+    except ImportError:  # pragma: no cover - hydra is a dependency
+        pass
+    return dict(cfg)
+
+
+def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
+    """Run (or skip) one experiment and return its record.
+
+    Skips the run when ``output_dir/result.json`` is a complete record and ``overwrite`` is false; an
+    unreadable or partial one is reported and the run redone.
+    """
+    output_dir = Path(output_dir)
+    config = _resolved(cfg)
+    result_path = output_dir / RESULT_FILE
+    if result_path.exists() and not config.get("overwrite", False):
+        try:
+            record = load_result(result_path)
+            log.info("skipping %s: %s exists", output_dir, RESULT_FILE)
+            return record
+        except ValueError as error:
+            log.warning("rerunning: %s", error)
+    env_config, agent_config = config["env"], config["agent"]
+    seed = int(config["seed"])
+    env = gym.make(env_config["id"], **(env_config.get("kwargs") or {}))
+    metric_name = env_config.get("metrics") or "return"
+    if metric_name not in TASK_METRICS:
+        raise ValueError(f"env.metrics must be one of {sorted(TASK_METRICS)}, got {metric_name!r}")
+    agent = build_agent(agent_config, env)
+    label = agent_label(agent_config, agent)
+    recorder = _RecordingAgent(agent, _FIRST_ACTION_STEPS)
+    episode_steps = config.get("episode_steps")
+    if episode_steps is not None and (not isinstance(episode_steps, int) or episode_steps <= 0):
+        raise ValueError(f"episode_steps must be a positive integer or null, got {episode_steps!r}")
+    started = time.time()
+    episode = run_episode(recorder, env, max_steps=episode_steps, seed=seed,
+                          progress=f"{label} seed={seed}" if config.get("progress", True) else False)
+    env.close()
+    metrics = TASK_METRICS[metric_name](episode)
+    metrics["ms_per_step"] = float(np.mean(episode.plan_seconds) * 1e3) if len(episode.plan_seconds) else math.nan
+    record = {
+        "status": "complete",
+        "label": label,
+        "agent": agent_config["name"],
+        "env": env_config["name"],
+        "seed": seed,
+        "config": config,
+        "metrics": metrics,
+        "wall_seconds": time.time() - started,
+        "dt": episode.dt,
+        "series": {
+            "t": episode.times[1:],
+            "state": episode.states[1:],
+            "action": episode.actions,
+            "cost": -episode.rewards,  # the envs' reward is minus the task cost
+            "planner_ms": episode.plan_seconds * 1e3,
+        },
+        "initial_state": episode.states[0],
+        "first_actions": recorder.first_actions,
+    }
+    write_json_atomic(result_path, record)
+    log.info("%s seed=%d: %s", label, seed, {k: v for k, v in metrics.items()})
+    return record

@@ -1,0 +1,281 @@
+"""Tables, Welch t-tests and figures from a folder of run records (``python -m soppi_gym.report DIR``).
+
+Runs are grouped into rows by their label; runs with the same label whose agent configs differ in more
+than the seed are split, and the differing keys appended to the label, so no two settings are ever
+pooled. Settling times of runs that never settled are left out of a row's mean and counted instead
+(the paper's "did not converge" footnote). Every comparison is one-tailed: "row better than baseline"
+(a lower value for errors and times, a higher one for returns), with Welch's t-test over the runs and,
+where both rows share seeds, a paired t-test over the common seeds (common random numbers).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from soppi_gym.experiments.results import find_results, load_result
+
+__all__ = [
+    "HIGHER_IS_BETTER",
+    "Row",
+    "default_comparisons",
+    "group_runs",
+    "load_runs",
+    "paired_less",
+    "welch_less",
+    "write_report",
+]
+
+HIGHER_IS_BETTER = frozenset({"return", "length", "walking_time", "distance"})
+"""Metrics where larger is better; every other metric is an error, a time or a cost (lower is better)."""
+
+_CARTPOLE_ORDER = ("mse_x", "ts_x_0.25", "ts_x_0.5", "mse_theta", "ts_theta_2", "ts_theta_5", "ts_theta_10",
+                   "ms_per_step")
+
+
+@dataclass
+class Row:
+    """One table row: the runs of one setting."""
+
+    label: str
+    runs: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def agent(self) -> str:
+        return self.runs[0].get("agent", self.runs[0]["config"]["agent"].get("name", "?"))
+
+    @property
+    def num_samples(self) -> int | None:
+        return self.runs[0]["config"]["agent"].get("num_samples")
+
+    @property
+    def horizon(self) -> int | None:
+        return self.runs[0]["config"]["agent"].get("horizon")
+
+    def values(self, metric: str) -> dict[int, float]:
+        """Seed -> value of the runs where ``metric`` is a finite number."""
+        out = {}
+        for run in self.runs:
+            value = run["metrics"].get(metric)
+            if isinstance(value, (int, float)) and math.isfinite(value):
+                out[int(run["seed"])] = float(value)
+        return out
+
+
+def load_runs(root: str | Path) -> tuple[list[dict[str, Any]], list[str]]:
+    """Every complete run record under ``root``, and a message for each file that could not be used."""
+    runs, problems = [], []
+    for path in find_results(root):
+        try:
+            record = load_result(path)
+        except ValueError as error:
+            problems.append(str(error))
+            continue
+        record["_path"] = str(path)
+        runs.append(record)
+    return runs, problems
+
+
+def _agent_settings(run: dict[str, Any]) -> dict[str, Any]:
+    agent = dict(run["config"].get("agent", {}))
+    agent.pop("seed", None)
+    agent.pop("label", None)
+    return agent
+
+
+def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
+    """Rows of runs sharing a label and agent settings (all but the seed), in first-seen order."""
+    by_label: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for run in runs:
+        by_label[run["label"]].append(run)
+    rows = []
+    for label, members in by_label.items():
+        settings = [_agent_settings(run) for run in members]
+        keys = sorted({k for s in settings for k in s})
+        varying = [k for k in keys if len({repr(s.get(k)) for s in settings}) > 1]
+        if not varying:
+            rows.append(Row(label, members))
+            continue
+        split: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for run, s in zip(members, settings):
+            suffix = ", ".join(f"{k}={s.get(k)}" for k in varying)
+            split[f"{label}, {suffix}"].append(run)
+        rows.extend(Row(name, group) for name, group in split.items())
+    return rows
+
+
+def welch_less(a: Sequence[float], b: Sequence[float]) -> float:
+    """One-tailed Welch p-value for mean(a) < mean(b); NaN with fewer than two values on a side."""
+    from scipy import stats
+
+    if len(a) < 2 or len(b) < 2:
+        return math.nan
+    return float(stats.ttest_ind(a, b, equal_var=False, alternative="less").pvalue)
+
+
+def paired_less(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, int]:
+    """Paired t-test over the seeds both have: ``(mean difference a − b, one-tailed p for a < b, n)``."""
+    from scipy import stats
+
+    common = sorted(set(a) & set(b))
+    if len(common) < 2:
+        return math.nan, math.nan, len(common)
+    x, y = np.array([a[s] for s in common]), np.array([b[s] for s in common])
+    if np.allclose(x, y):
+        return float(np.mean(x - y)), math.nan, len(common)
+    return float(np.mean(x - y)), float(stats.ttest_rel(x, y, alternative="less").pvalue), len(common)
+
+
+def default_comparisons(rows: Sequence[Row]) -> list[tuple[str, str]]:
+    """SOPPI vs every other planner at equal K and H, and SOPPI at its smallest K vs the others at their
+    largest K (the paper's Table I tests)."""
+    pairs = []
+    soppi = [r for r in rows if r.agent == "soppi"]
+    others = [r for r in rows if r.agent != "soppi"]
+    for s in soppi:
+        for o in others:
+            if o.num_samples == s.num_samples and o.horizon == s.horizon:
+                pairs.append((s.label, o.label))
+    if soppi and others:
+        smallest = min(soppi, key=lambda r: r.num_samples or 0)
+        largest_k = max(o.num_samples or 0 for o in others)
+        for o in others:
+            if (o.num_samples or 0) == largest_k and largest_k != smallest.num_samples:
+                pairs.append((smallest.label, o.label))
+    return list(dict.fromkeys(pairs))
+
+
+def _metric_names(rows: Sequence[Row]) -> list[str]:
+    names = list(dict.fromkeys(k for r in rows for run in r.runs for k in run["metrics"]))
+    ordered = [m for m in _CARTPOLE_ORDER if m in names]
+    return ordered + [m for m in names if m not in ordered]
+
+
+def _format(value: float) -> str:
+    if not math.isfinite(value):
+        return "–"
+    if value != 0 and (abs(value) >= 1e4 or abs(value) < 1e-3):
+        return f"{value:.3g}"
+    return f"{value:.3f}" if abs(value) < 10 else f"{value:.2f}"
+
+
+def _format_p(p: float) -> str:
+    if not math.isfinite(p):
+        return "–"
+    text = f"{p:.3g}"
+    return f"**{text}**" if p < 0.05 else text
+
+
+def _better(metric: str, a: dict[int, float], b: dict[int, float]) -> tuple[float, tuple[float, float, int]]:
+    # one-tailed "a better than b", in the metric's direction
+    if metric in HIGHER_IS_BETTER:
+        neg = lambda d: {k: -v for k, v in d.items()}  # noqa: E731
+        p = welch_less(list(neg(a).values()), list(neg(b).values()))
+        diff, pp, n = paired_less(neg(a), neg(b))
+        return p, (-diff, pp, n)
+    return welch_less(list(a.values()), list(b.values())), paired_less(a, b)
+
+
+def summary_table(rows: Sequence[Row], metrics: Sequence[str]) -> list[str]:
+    """Markdown lines: one row per setting, ``mean ± std`` per metric, n, and runs that never settled."""
+    lines = ["| Run | n | " + " | ".join(metrics) + " | did not settle |",
+             "|---|---|" + "---|" * len(metrics) + "---|"]
+    for row in rows:
+        cells, missing = [], []
+        for metric in metrics:
+            values = list(row.values(metric).values())
+            if len(values) < len(row.runs):
+                missing.append(f"{metric}: {len(row.runs) - len(values)}")
+            cells.append("–" if not values else (
+                f"{_format(float(np.mean(values)))} ± {_format(float(np.std(values, ddof=1)))}" if len(values) > 1
+                else _format(values[0])))
+        lines.append(f"| {row.label} | {len(row.runs)} | " + " | ".join(cells) + f" | {'; '.join(missing) or '0'} |")
+    return lines
+
+
+def comparison_tables(rows: Sequence[Row], metrics: Sequence[str], comparisons: Sequence[Sequence[str]]) -> list[str]:
+    """Markdown lines: for each pair (row, baseline), the Welch p-value per metric, then the paired
+    difference and p-value over common seeds."""
+    by_label = {r.label: r for r in rows}
+    lines = ["| Comparison (one-tailed: row better than baseline) | test | " + " | ".join(metrics) + " |",
+             "|---|---|" + "---|" * len(metrics)]
+    for pair in comparisons:
+        if len(pair) != 2:
+            raise ValueError(f"each comparison must be [row, baseline], got {pair!r}")
+        a, b = pair
+        if a not in by_label or b not in by_label:
+            lines.append(f"| {a} vs {b} | (missing row: {a if a not in by_label else b}) |" + " |" * len(metrics))
+            continue
+        welch, paired = [], []
+        for metric in metrics:
+            p, (diff, pp, n) = _better(metric, by_label[a].values(metric), by_label[b].values(metric))
+            welch.append(_format_p(p))
+            paired.append(f"{_format(diff)} (p {_format_p(pp)}, n={n})" if n else "–")
+        lines.append(f"| {a} vs {b} | Welch p | " + " | ".join(welch) + " |")
+        lines.append(f"| {a} vs {b} | paired Δ | " + " | ".join(paired) + " |")
+    return lines
+
+
+def _update_rules(rows: Sequence[Row]) -> list[str]:
+    lines = []
+    for row in rows:
+        agent = row.runs[0]["config"]["agent"]
+        rule = agent.get("update")
+        mode = agent.get("grad_mode")
+        bits = [f"update rule: {rule}" if rule else "update rule: particle choice (no MPPI average)"]
+        if mode:
+            bits.append(f"gradients: {mode}")
+        lines.append(f"- {row.label}: " + ", ".join(bits) + "; samples clamped to the action bounds")
+    return lines
+
+
+def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None = None,
+                 figures: bool = True) -> Path:
+    """Write ``root/report.md`` (and PNG figures next to it) from every run record under ``root``.
+
+    Args:
+        root: the sweep folder.
+        comparisons: pairs ``[row label, baseline label]``; None: the ones the runs' config lists
+            (``report.comparisons``), else :func:`default_comparisons`.
+        figures: also draw the figures (response bands, first-action distributions, metric vs K).
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise ValueError(f"{root} is not a folder")
+    runs, problems = load_runs(root)
+    rows = group_runs(runs)
+    lines = [f"# Report: {root.name}", "", f"{len(runs)} complete runs in {len(rows)} rows, from `{root}`."]
+    if problems:
+        lines += ["", f"Skipped {len(problems)} unusable record(s):", *[f"- {p}" for p in problems]]
+    if not rows:
+        lines += ["", "No complete runs yet."]
+        out = root / "report.md"
+        out.write_text("\n".join(lines) + "\n")
+        return out
+    if comparisons is None:
+        listed = [run["config"].get("report", {}).get("comparisons") for run in runs]
+        listed = [c for c in listed if c]
+        comparisons = listed[0] if listed else default_comparisons(rows)
+    metrics = _metric_names(rows)
+    lines += ["", "## Results (mean ± std over seeds)", "", *summary_table(rows, metrics)]
+    lines += ["", "Settling times of runs that did not settle are left out of the mean and counted in the last "
+              "column.", "", "## Update rule and clamping per row", "", *_update_rules(rows)]
+    if comparisons:
+        lines += ["", "## Significance", "", "Welch: one-tailed Welch t-test over runs; paired: mean difference "
+                  "(row − baseline) over common seeds and its one-tailed paired t-test. Bold: p < 0.05.", "",
+                  *comparison_tables(rows, metrics, comparisons)]
+    if figures:
+        from soppi_gym.experiments.report_figures import draw_figures
+
+        written = draw_figures(rows, root)
+        if written:
+            lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in written]
+    out = root / "report.md"
+    out.write_text("\n".join(lines) + "\n")
+    return out

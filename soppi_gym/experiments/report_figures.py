@@ -1,0 +1,166 @@
+"""The report's figures: response bands of x and θ (the paper's Fig. 4), the distributions of the
+candidate first actions (Fig. 2) and metrics against the sample count K with 95 % confidence bands."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from soppi_gym.experiments.metrics import wrap_angle_np
+
+__all__ = ["draw_figures", "plot_first_actions", "plot_metric_vs_samples", "plot_response_bands"]
+
+_VS_K_METRICS = ("mse_theta", "ts_theta_5", "ts_theta_10", "mse_x", "return", "walking_time")
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _cartpole_states(run: dict[str, Any]) -> np.ndarray | None:
+    states = np.asarray(run.get("series", {}).get("state", []), dtype=np.float64)
+    if states.ndim != 2 or states.shape[1] != 4:
+        return None
+    initial = np.asarray(run.get("initial_state", states[0]), dtype=np.float64)[None]
+    return np.concatenate([initial, states])
+
+
+def plot_response_bands(rows: Sequence[Any], path: Path) -> Path | None:
+    """x(t) and θ(t) (wrapped) per row: mean over seeds and a ± std band. None if no cart-pole runs."""
+    data = []
+    for row in rows:
+        trajectories = [s for s in (_cartpole_states(run) for run in row.runs) if s is not None]
+        if trajectories:
+            n = min(len(s) for s in trajectories)
+            data.append((row.label, np.stack([s[:n] for s in trajectories]), float(row.runs[0].get("dt", 0.02))))
+    if not data:
+        return None
+    plt = _pyplot()
+    fig, (ax_x, ax_theta) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    for label, stack, dt in data:
+        t = np.arange(stack.shape[1]) * dt
+        # |θ| so that swing-ups to either side average instead of cancelling
+        for ax, series in ((ax_x, stack[:, :, 0]), (ax_theta, np.abs(wrap_angle_np(stack[:, :, 2])))):
+            mean, std = series.mean(0), series.std(0)
+            (line,) = ax.plot(t, mean, label=f"{label} (n={len(stack)})", lw=1.2)
+            ax.fill_between(t, mean - std, mean + std, color=line.get_color(), alpha=0.15, lw=0)
+    ax_theta.axhline(0.1 * math.pi, color="grey", lw=0.8, ls="--")
+    ax_x.set_ylabel("x (m)")
+    ax_theta.set_ylabel("|θ| (rad, 0 = upright)")
+    ax_theta.set_xlabel("time (s)")
+    ax_x.legend(fontsize=7)
+    for ax in (ax_x, ax_theta):
+        ax.grid(alpha=0.3)
+    fig.suptitle("Mean ± std over seeds")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_first_actions(rows: Sequence[Any], path: Path) -> Path | None:
+    """Weighted histograms of the candidate first actions (first action dim) at each recorded step,
+    pooled over seeds. Step 0 is the same state for every planner; later steps are matched times."""
+    steps = sorted({int(k) for row in rows for run in row.runs for k in (run.get("first_actions") or {})})
+    if not steps:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(steps), figsize=(3.6 * len(steps), 3.2), squeeze=False)
+    dt = float(rows[0].runs[0].get("dt", 0.02))
+    for ax, step in zip(axes[0], steps):
+        for row in rows:
+            values, weights = [], []
+            for run in row.runs:
+                record = (run.get("first_actions") or {}).get(str(step))
+                if record:
+                    actions = np.asarray(record["actions"], dtype=np.float64).reshape(len(record["weights"]), -1)
+                    values.append(actions[:, 0])
+                    weights.append(np.asarray(record["weights"], dtype=np.float64) / max(len(row.runs), 1))
+            if values:
+                ax.hist(np.concatenate(values), bins=40, weights=np.concatenate(weights), histtype="step",
+                        label=row.label, density=True)
+        ax.set_title(f"t = {step * dt:.2f} s" + (" (same state)" if step == 0 else ""))
+        ax.set_xlabel("first action")
+    axes[0][0].set_ylabel("weighted density")
+    axes[0][-1].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _family(row: Any) -> str:
+    agent = row.runs[0]["config"]["agent"]
+    bits = [row.agent]
+    for key in ("update", "grad_mode"):
+        if agent.get(key):
+            bits.append(f"{key}={agent[key]}")
+    if agent.get("horizon"):
+        bits.append(f"H={agent['horizon']}")
+    return ", ".join(bits)
+
+
+def plot_metric_vs_samples(rows: Sequence[Any], path: Path) -> Path | None:
+    """Each metric against K per planner family (agent, update rule, H), mean and 95 % t-interval.
+    None unless some family has runs at two or more K."""
+    from scipy import stats
+
+    families: dict[str, list[Any]] = defaultdict(list)
+    for row in rows:
+        if row.num_samples is not None:
+            families[_family(row)].append(row)
+    families = {k: v for k, v in families.items() if len({r.num_samples for r in v}) >= 2}
+    if not families:
+        return None
+    metrics = [m for m in _VS_K_METRICS if any(row.values(m) for rs in families.values() for row in rs)][:3]
+    if not metrics:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.6), squeeze=False)
+    for ax, metric in zip(axes[0], metrics):
+        for family, members in families.items():
+            ks, means, lows, highs = [], [], [], []
+            for row in sorted(members, key=lambda r: r.num_samples):
+                values = np.array(list(row.values(metric).values()))
+                if len(values) == 0:
+                    continue
+                mean = values.mean()
+                half = (stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values))
+                        if len(values) > 1 else 0.0)
+                ks.append(row.num_samples)
+                means.append(mean)
+                lows.append(mean - half)
+                highs.append(mean + half)
+            (line,) = ax.plot(ks, means, marker="o", label=family, lw=1.2)
+            ax.fill_between(ks, lows, highs, color=line.get_color(), alpha=0.15, lw=0)
+        ax.set_xscale("log")
+        ax.set_xlabel("K (samples)")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle("Mean and 95 % confidence interval over seeds (settled runs only for settling times)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def draw_figures(rows: Sequence[Any], root: Path) -> list[Path]:
+    """Every figure that applies to these rows, written into ``root``; returns their paths."""
+    written = []
+    for name, draw in (("response.png", plot_response_bands), ("first_actions.png", plot_first_actions),
+                       ("metrics_vs_K.png", plot_metric_vs_samples)):
+        path = draw(rows, root / name)
+        if path is not None:
+            written.append(path)
+    return written

@@ -1,0 +1,13 @@
+# MPPI (Williams et al.). null means the env's tuned value (hyperparams/) or the planner's default.
+name: mppi
+label: null             # the row name in reports (null: "<Planner> H=…, K=…, update=…")
+num_samples: null       # K
+horizon: null           # H
+noise_sigma: null       # σ of the action noise (a number or one per action dim)
+temperature: null       # λ
+action_low: null        # bounds (null: the env's action space)
+action_high: null
+device: cpu
+dtype: float32
+seed: ${seed}
+update: null            # "noise" (u* = U + Σ w ε) or "samples" (u* = Σ w v)

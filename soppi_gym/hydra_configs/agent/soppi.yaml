@@ -1,0 +1,18 @@
+# SOPPI (the paper's Algorithm 1). null means the env's tuned value (hyperparams/) or the planner's default.
+name: soppi
+label: null
+num_samples: null
+horizon: null
+noise_sigma: null
+temperature: null
+action_low: null
+action_high: null
+device: cpu
+dtype: float32
+seed: ${seed}
+update: null
+svgd_steps: null        # M, SVGD steps per timestep
+svgd_step_size: null    # ε
+likelihood_scale: null  # α of the driving term
+bandwidth: null         # RBF bandwidth (null: median heuristic)
+median_subsample: null  # particles the median heuristic looks at

@@ -1,0 +1,19 @@
+# Stein MPC (Lambert et al. 2020). null means the env's tuned value (hyperparams/) or the planner's default.
+name: stein_mpc
+label: null
+num_samples: null       # K rollouts per iteration, shared by the particles
+horizon: null
+noise_sigma: null
+temperature: null
+action_low: null
+action_high: null
+device: cpu
+dtype: float32
+seed: ${seed}
+grad_mode: null         # "score" (sampled, the original) or "autograd" (through the dynamics)
+num_particles: null     # N
+iterations: null        # L per control step (null: 1 score / 100 autograd)
+step_size: null         # ε (null: N σ² score / 0.05 autograd)
+optimizer: null         # "sgd" or "adam" (null: sgd score / adam autograd)
+prior_sigma: null       # σ_p of the mixture prior (null: noise_sigma; .inf: no prior)
+bandwidth: null

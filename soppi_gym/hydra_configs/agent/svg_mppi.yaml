@@ -1,0 +1,21 @@
+# SVG-MPPI (Honda et al. 2024). null means the env's tuned value (hyperparams/) or the planner's default.
+name: svg_mppi
+label: null
+num_samples: null       # K of the final MPPI step
+horizon: null
+noise_sigma: null
+temperature: null
+action_low: null
+action_high: null
+device: cpu
+dtype: float32
+seed: ${seed}
+update: null
+grad_mode: null         # "score" (sampled, the original) or "autograd" (through the dynamics)
+guide_samples: null     # samples per guide iteration (score mode)
+guide_iterations: null  # L (null: 10 score / 100 autograd)
+guide_step_size: null   # η (null: σ²/2 score / 0.05 autograd)
+optimizer: null         # "sgd" or "adam" (null: sgd score / adam autograd)
+guide_noise_sigma: null
+sigma_range: null       # [lo, hi] × σ clamp of the fitted sampling std
+prior_weight: null      # α of the nominal prior term

@@ -1,0 +1,30 @@
+# The experiments app: `python -m soppi_gym agent=soppi env=cartpole_swingup seed=0`.
+# Groups: agent/ (the controller), env/ (the task), hyperparams/<agent>/<env> (tuned values, picked
+# automatically from the two choices like rl-zoo's per-env YAML entries), experiment/ (whole sweeps).
+defaults:
+  - agent: soppi
+  - env: cartpole_swingup
+  - optional hyperparams@agent: ${agent}/${env}
+  - _self_
+
+seed: 0                 # seeds the env reset and the agent's random generator
+episode_steps: null     # stop after this many env steps (null: the env's own episode length)
+name: default           # the sweep's folder: multirun/<name>/
+overwrite: false        # rerun even when the run's result.json exists
+progress: true          # progress bar of the episode
+report:
+  # pairs [row, baseline] of run labels for the one-tailed Welch tests "row better than baseline";
+  # null: SOPPI vs each other planner at equal K, and SOPPI at its smallest K vs the others at their largest
+  comparisons: null
+
+hydra:
+  run:
+    dir: logs/${agent.name}/${env.name}_${seed}
+  sweep:
+    dir: multirun/${name}
+    subdir: ${hydra:job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [name, overwrite, progress, experiment, hydra/launcher, hydra.launcher.n_jobs]

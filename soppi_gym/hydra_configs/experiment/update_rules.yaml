@@ -1,0 +1,14 @@
+# @package _global_
+# The update-rule confound (../FACTS): MPPI and SOPPI with both readings of the update, u* = U + Σ w ε
+# ("noise", Algorithm 1's) and u* = Σ w v ("samples", the average of the clamped/moved samples).
+name: update_rules
+episode_steps: 400
+progress: false
+hydra:
+  mode: MULTIRUN
+  sweeper:
+    params:
+      agent: mppi,soppi
+      agent.update: noise,samples
+      agent.num_samples: 500
+      seed: range(10)

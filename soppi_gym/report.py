@@ -1,0 +1,37 @@
+"""``python -m soppi_gym.report DIR``: write ``DIR/report.md`` and its figures from the runs under DIR.
+
+Reads every ``result.json`` below DIR (missing, partial or corrupt records are listed and skipped),
+tabulates mean ± std per setting, one-tailed Welch (and paired-seed) t-tests for the comparisons the
+experiment config lists (default: SOPPI vs each other planner at equal K, and SOPPI at its smallest K vs
+the others at their largest), and draws the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from soppi_gym.experiments.report import write_report
+
+__all__ = ["main"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point; returns the exit status."""
+    parser = argparse.ArgumentParser(prog="python -m soppi_gym.report", description=__doc__.splitlines()[0])
+    parser.add_argument("root", help="a sweep folder (e.g. multirun/paper_cartpole)")
+    parser.add_argument("--compare", nargs=2, action="append", metavar=("ROW", "BASELINE"),
+                        help="a comparison by row labels (repeatable); default: the experiment's list")
+    parser.add_argument("--no-figures", action="store_true", help="only the markdown tables")
+    args = parser.parse_args(argv)
+    try:
+        path = write_report(args.root, comparisons=args.compare, figures=not args.no_figures)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
