@@ -23,9 +23,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--compare", nargs=2, action="append", metavar=("ROW", "BASELINE"),
                         help="a comparison by row labels (repeatable); default: the experiment's list")
     parser.add_argument("--no-figures", action="store_true", help="only the markdown tables")
+    parser.add_argument("--out", help="write report.md and the figures here (default: ROOT)")
     args = parser.parse_args(argv)
     try:
-        path = write_report(args.root, comparisons=args.compare, figures=not args.no_figures)
+        path = write_report(args.root, comparisons=args.compare, figures=not args.no_figures, out_dir=args.out)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

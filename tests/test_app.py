@@ -88,14 +88,14 @@ def test_hyperparams_are_picked_from_agent_and_env_and_overridable():
 def test_unknown_names_and_keys_give_clear_errors():
     with pytest.raises(Exception, match="Available options in 'agent'"):
         _compose(["agent=nope"])
-    with pytest.raises(Exception, match="Could not override 'agent.nope'"):
+    with pytest.raises(Exception, match=r"Could not override 'agent\.nope'"):
         _compose(["agent.nope=1"])
     env = gym.make("soppi_gym/CartPoleSwingUp-v0")
     with pytest.raises(ValueError, match=r"unknown agent 'nope'; expected one of \['mppi', 'sb3'"):
         build_agent({"name": "nope"}, env)
     with pytest.raises(ValueError, match=r"unknown hyperparameter\(s\) \['svgd_steps'\] for agent mppi"):
         build_agent({"name": "mppi", "svgd_steps": 3}, env)
-    with pytest.raises(ValueError, match="agent.path must name a saved SB3 model"):
+    with pytest.raises(ValueError, match=r"agent\.path must name a saved SB3 model"):
         build_agent({"name": "sb3", "path": "missing.zip"}, env)
 
 

@@ -103,7 +103,7 @@ def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
             rows.append(Row(label, members))
             continue
         split: dict[str, list[dict[str, Any]]] = defaultdict(list)
-        for run, s in zip(members, settings):
+        for run, s in zip(members, settings, strict=True):
             suffix = ", ".join(f"{k}={s.get(k)}" for k in varying)
             split[f"{label}, {suffix}"].append(run)
         rows.extend(Row(name, group) for name, group in split.items())
@@ -236,11 +236,12 @@ def _update_rules(rows: Sequence[Row]) -> list[str]:
 
 
 def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None = None,
-                 figures: bool = True) -> Path:
-    """Write ``root/report.md`` (and PNG figures next to it) from every run record under ``root``.
+                 figures: bool = True, out_dir: str | Path | None = None) -> Path:
+    """Write ``report.md`` (and PNG figures next to it) from every run record under ``root``.
 
     Args:
         root: the sweep folder.
+        out_dir: where to write (default: ``root``).
         comparisons: pairs ``[row label, baseline label]``; None: the ones the runs' config lists
             (``report.comparisons``), else :func:`default_comparisons`.
         figures: also draw the figures (response bands, first-action distributions, metric vs K).
@@ -248,6 +249,8 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
     root = Path(root)
     if not root.is_dir():
         raise ValueError(f"{root} is not a folder")
+    out_dir = Path(out_dir) if out_dir is not None else root
+    out_dir.mkdir(parents=True, exist_ok=True)
     runs, problems = load_runs(root)
     rows = group_runs(runs)
     lines = [f"# Report: {root.name}", "", f"{len(runs)} complete runs in {len(rows)} rows, from `{root}`."]
@@ -255,7 +258,7 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
         lines += ["", f"Skipped {len(problems)} unusable record(s):", *[f"- {p}" for p in problems]]
     if not rows:
         lines += ["", "No complete runs yet."]
-        out = root / "report.md"
+        out = out_dir / "report.md"
         out.write_text("\n".join(lines) + "\n")
         return out
     if comparisons is None:
@@ -273,9 +276,9 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
     if figures:
         from soppi_gym.experiments.report_figures import draw_figures
 
-        written = draw_figures(rows, root)
+        written = draw_figures(rows, out_dir)
         if written:
             lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in written]
-    out = root / "report.md"
+    out = out_dir / "report.md"
     out.write_text("\n".join(lines) + "\n")
     return out

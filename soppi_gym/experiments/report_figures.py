@@ -77,7 +77,7 @@ def plot_first_actions(rows: Sequence[Any], path: Path) -> Path | None:
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(steps), figsize=(3.6 * len(steps), 3.2), squeeze=False)
     dt = float(rows[0].runs[0].get("dt", 0.02))
-    for ax, step in zip(axes[0], steps):
+    for ax, step in zip(axes[0], steps, strict=True):
         for row in rows:
             values, weights = [], []
             for run in row.runs:
@@ -127,7 +127,7 @@ def plot_metric_vs_samples(rows: Sequence[Any], path: Path) -> Path | None:
         return None
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.6), squeeze=False)
-    for ax, metric in zip(axes[0], metrics):
+    for ax, metric in zip(axes[0], metrics, strict=True):
         for family, members in families.items():
             ks, means, lows, highs = [], [], [], []
             for row in sorted(members, key=lambda r: r.num_samples):

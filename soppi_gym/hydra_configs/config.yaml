@@ -18,12 +18,18 @@ report:
   comparisons: null
 
 hydra:
+  help:
+    app_name: soppi-gym
+  callbacks:
+    progress:
+      _target_: soppi_gym.experiments.sweep_progress.SweepProgress
   run:
     dir: logs/${agent.name}/${env.name}_${seed}
   sweep:
     dir: multirun/${name}
     subdir: ${hydra:job.override_dirname}
   job:
+    name: soppi_gym
     chdir: false
     config:
       override_dirname:

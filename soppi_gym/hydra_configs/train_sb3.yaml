@@ -12,7 +12,7 @@ n_envs: 1               # parallel envs (DummyVecEnv)
 normalize: true         # VecNormalize observations (the statistics are saved next to the model)
 device: cpu
 policy: MlpPolicy
-algo_kwargs: {}         # passed to the algorithm (e.g. {n_steps: 512, batch_size: 64})
+algo_kwargs: null       # passed to the algorithm (e.g. {n_steps: 512, batch_size: 64})
 eval_episodes: 5        # deterministic evaluation episodes after training
 progress: true
 
