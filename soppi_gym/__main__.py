@@ -20,7 +20,20 @@ def main(cfg: DictConfig) -> Any:
     from soppi_gym.experiments.app import run_experiment
 
     record = run_experiment(cfg, HydraConfig.get().runtime.output_dir)
-    return record["metrics"]
+    return objective_value(record, cfg.get("objective"))
+
+
+def objective_value(record: dict[str, Any], objective: str | None) -> Any:
+    """What a job returns to Hydra's sweeper: the metrics, or with ``objective`` set (for the Optuna
+    sweeper) that metric as a float; a settling time that never settled counts as the episode's length."""
+    if not objective:
+        return record["metrics"]
+    if objective not in record["metrics"]:
+        raise ValueError(f"objective must be one of {sorted(record['metrics'])}, got {objective!r}")
+    value = record["metrics"][objective]
+    if value is None:
+        return float(len(record["series"]["t"]) * record["dt"])
+    return float(value)
 
 
 if __name__ == "__main__":

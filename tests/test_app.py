@@ -55,7 +55,8 @@ def test_every_agent_and_env_composes(agent, env):
 def test_every_experiment_composes_as_a_sweep(experiment):
     cfg = _compose([f"+experiment={experiment}"], return_hydra_config=True)
     assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
-    assert "seed" in cfg.hydra.sweeper.params and cfg.name == experiment
+    assert cfg.name == experiment
+    assert "seed" in cfg.hydra.sweeper.params or "optuna" in cfg.hydra.sweeper._target_
 
 
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local", "submitit_slurm"])
@@ -156,6 +157,16 @@ def test_joblib_launcher_runs_a_sweep_in_parallel_processes(tmp_path):
                    "agent.horizon=5", "seed=0,1", "episode_steps=3", "name=pool", "progress=false"], tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]
     assert len(list((tmp_path / "multirun" / "pool").rglob("result.json"))) == 2
+
+
+def test_optuna_sweeper_tunes_on_the_objective(tmp_path):
+    result = _cli(["+experiment=tune_soppi", "hydra.sweeper.n_trials=2", "agent.num_samples=16", "agent.horizon=5",
+                   "episode_steps=3"], tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    best = yaml.safe_load((tmp_path / "multirun" / "tune_soppi" / "optimization_results.yaml").read_text())
+    records = [load_result(p) for p in (tmp_path / "multirun" / "tune_soppi").rglob("result.json")]
+    assert len(records) == 2
+    assert best["best_value"] == pytest.approx(min(r["metrics"]["mse_theta"] for r in records))
 
 
 def test_sb3_model_trains_and_runs_through_the_same_runner(tmp_path):
