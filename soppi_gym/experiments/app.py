@@ -26,7 +26,7 @@ from soppi_gym.experiments.metrics import cartpole_metrics
 from soppi_gym.experiments.results import RESULT_FILE, load_result, write_json_atomic
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
 
-__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "agent_label", "build_agent", "run_experiment"]
+__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "agent_label", "build_agent", "make_env", "run_experiment"]
 
 log = logging.getLogger(__name__)
 
@@ -167,6 +167,16 @@ def _resolved(cfg: Any) -> dict[str, Any]:
     return dict(cfg)
 
 
+def make_env(env_config: Mapping[str, Any]) -> gym.Env:
+    """``gym.make(env.id, **env.kwargs)``; kwargs may hold Hydra ``_target_`` nodes, instantiated first
+    (e.g. ``env.kwargs.params={_target_: soppi_gym.models.cartpole.CartPoleParams, force_max: 5.0}``)."""
+    from hydra.utils import instantiate
+
+    kwargs = dict(env_config.get("kwargs") or {})
+    kwargs = {k: instantiate(v) if isinstance(v, Mapping) and "_target_" in v else v for k, v in kwargs.items()}
+    return gym.make(env_config["id"], **kwargs)
+
+
 def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     """Run (or skip) one experiment and return its record.
 
@@ -185,7 +195,7 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
             log.warning("rerunning: %s", error)
     env_config, agent_config = config["env"], config["agent"]
     seed = int(config["seed"])
-    env = gym.make(env_config["id"], **(env_config.get("kwargs") or {}))
+    env = make_env(env_config)
     metric_name = env_config.get("metrics") or "return"
     if metric_name not in TASK_METRICS:
         raise ValueError(f"env.metrics must be one of {sorted(TASK_METRICS)}, got {metric_name!r}")

@@ -10,7 +10,7 @@ progress: false
 hydra:
   mode: MULTIRUN
   sweeper:
-    params:
+    params:  # seed first: the jobs run seed by seed, so a partial sweep has every row
+      seed: range(10)
       agent: mppi,soppi,stein_mpc_autograd,svg_mppi_autograd
       agent.num_samples: 500,1000
-      seed: range(10)
