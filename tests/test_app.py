@@ -65,6 +65,12 @@ def test_launchers_compose(launcher):
     assert launcher.split("_")[0] in cfg.hydra.launcher._target_.lower()
 
 
+def test_ray_launcher_composes_when_its_extra_is_installed():
+    pytest.importorskip("hydra_plugins.hydra_ray_launcher", reason="the 'ray' extra is not installed")
+    cfg = _compose(["hydra/launcher=ray"], return_hydra_config=True)
+    assert cfg.hydra.launcher._target_.endswith("RayLauncher")
+
+
 def test_agent_configs_list_every_hyperparameter():
     """Every planner hyperparameter is overridable from the command line (agent.<field>=...)."""
     for name, agent_class in AGENTS.items():

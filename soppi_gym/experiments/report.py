@@ -58,6 +58,12 @@ class Row:
     def horizon(self) -> int | None:
         return self.runs[0]["config"]["agent"].get("horizon")
 
+    @property
+    def task(self) -> str:
+        """The env settings and episode length: rows are only compared within one task."""
+        config = self.runs[0]["config"]
+        return repr((config.get("env"), config.get("episode_steps")))
+
     def values(self, metric: str) -> dict[int, float]:
         """Seed -> value of the runs where ``metric`` is a finite number."""
         out = {}
@@ -82,21 +88,23 @@ def load_runs(root: str | Path) -> tuple[list[dict[str, Any]], list[str]]:
     return runs, problems
 
 
-def _agent_settings(run: dict[str, Any]) -> dict[str, Any]:
-    agent = dict(run["config"].get("agent", {}))
-    agent.pop("seed", None)
-    agent.pop("label", None)
-    return agent
+def _settings(run: dict[str, Any]) -> dict[str, Any]:
+    # everything that defines a row: the agent's settings but its seed and label, the env, the episode length
+    config = run["config"]
+    agent = {k: v for k, v in config.get("agent", {}).items() if k not in ("seed", "label")}
+    env = {f"env.{k}": v for k, v in (config.get("env") or {}).items()}
+    return {**agent, **env, "episode_steps": config.get("episode_steps")}
 
 
 def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
-    """Rows of runs sharing a label and agent settings (all but the seed), in first-seen order."""
+    """Rows of runs sharing a label and settings (agent but its seed, env, episode length), in first-seen
+    order; a label whose runs differ is split, the differing keys appended."""
     by_label: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for run in runs:
         by_label[run["label"]].append(run)
     rows = []
     for label, members in by_label.items():
-        settings = [_agent_settings(run) for run in members]
+        settings = [_settings(run) for run in members]
         keys = sorted({k for s in settings for k in s})
         varying = [k for k in keys if len({repr(s.get(k)) for s in settings}) > 1]
         if not varying:
@@ -134,20 +142,21 @@ def paired_less(a: dict[int, float], b: dict[int, float]) -> tuple[float, float,
 
 def default_comparisons(rows: Sequence[Row]) -> list[tuple[str, str]]:
     """SOPPI vs every other planner at equal K and H, and SOPPI at its smallest K vs the others at their
-    largest K (the paper's Table I tests)."""
+    largest K (the paper's Table I tests), each within one task (env settings and episode length)."""
     pairs = []
-    soppi = [r for r in rows if r.agent == "soppi"]
-    others = [r for r in rows if r.agent != "soppi"]
-    for s in soppi:
-        for o in others:
-            if o.num_samples == s.num_samples and o.horizon == s.horizon:
-                pairs.append((s.label, o.label))
-    if soppi and others:
-        smallest = min(soppi, key=lambda r: r.num_samples or 0)
-        largest_k = max(o.num_samples or 0 for o in others)
-        for o in others:
-            if (o.num_samples or 0) == largest_k and largest_k != smallest.num_samples:
-                pairs.append((smallest.label, o.label))
+    for task in dict.fromkeys(r.task for r in rows):
+        soppi = [r for r in rows if r.agent == "soppi" and r.task == task]
+        others = [r for r in rows if r.agent != "soppi" and r.task == task]
+        for s in soppi:
+            for o in others:
+                if o.num_samples == s.num_samples and o.horizon == s.horizon:
+                    pairs.append((s.label, o.label))
+        if soppi and others:
+            smallest = min(soppi, key=lambda r: r.num_samples or 0)
+            largest_k = max(o.num_samples or 0 for o in others)
+            for o in others:
+                if (o.num_samples or 0) == largest_k and largest_k != smallest.num_samples:
+                    pairs.append((smallest.label, o.label))
     return list(dict.fromkeys(pairs))
 
 
