@@ -19,7 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import soppi_gym  # noqa: F401  (registers the envs)
+import soppi_gym  # registers the envs
 from soppi_gym.agents import AGENTS
 from soppi_gym.agents.sb3 import SB3Agent
 from soppi_gym.experiments.metrics import cartpole_metrics
@@ -177,6 +177,24 @@ def make_env(env_config: Mapping[str, Any]) -> gym.Env:
     return gym.make(env_config["id"], **kwargs)
 
 
+def _code_version() -> dict[str, str | None]:
+    """The package version and, in a git checkout, the commit (with ``+dirty`` for local changes)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    commit = None
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip() or None
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        if commit and dirty:
+            commit += "+dirty"
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"soppi_gym": soppi_gym.__version__, "git": commit}
+
+
 def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     """Run (or skip) one experiment and return its record.
 
@@ -220,6 +238,7 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
         "config": config,
         "metrics": metrics,
         "wall_seconds": time.time() - started,
+        "code": _code_version(),
         "dt": episode.dt,
         "series": {
             "t": episode.times[1:],
