@@ -22,11 +22,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("root", help="a sweep folder (e.g. multirun/paper_cartpole)")
     parser.add_argument("--compare", nargs=2, action="append", metavar=("ROW", "BASELINE"),
                         help="a comparison by row labels (repeatable); default: the experiment's list")
+    parser.add_argument("--equal-k", action="store_true",
+                        help="default comparisons at equal K only (no smallest-K SOPPI vs largest-K others)")
     parser.add_argument("--no-figures", action="store_true", help="only the markdown tables")
     parser.add_argument("--out", help="write report.md and the figures here (default: ROOT)")
     args = parser.parse_args(argv)
     try:
-        path = write_report(args.root, comparisons=args.compare, figures=not args.no_figures, out_dir=args.out)
+        comparisons = args.compare or ("equal_k" if args.equal_k else None)
+        path = write_report(args.root, comparisons=comparisons, figures=not args.no_figures, out_dir=args.out)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -97,8 +97,9 @@ def _settings(run: dict[str, Any]) -> dict[str, Any]:
 
 
 def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
-    """Rows of runs sharing a label and settings (agent but its seed, env, episode length), in first-seen
-    order; a label whose runs differ is split, the differing keys appended."""
+    """Rows of runs sharing a label and settings (agent but its seed, env, episode length), ordered by
+    task, K and planner (the paper's table order); a label whose runs differ is split, the differing keys
+    appended."""
     by_label: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for run in runs:
         by_label[run["label"]].append(run)
@@ -115,7 +116,16 @@ def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
             suffix = ", ".join(f"{k}={s.get(k)}" for k in varying)
             split[f"{label}, {suffix}"].append(run)
         rows.extend(Row(name, group) for name, group in split.items())
-    return rows
+    return sorted(rows, key=_row_order)
+
+
+_AGENT_ORDER = {"mppi": 0, "stein_mpc": 1, "svg_mppi": 2, "soppi": 3, "sb3": 4}  # the paper's table order
+
+
+def _row_order(row: Row) -> tuple:
+    # by task, then K (the paper's blocks), then planner in the paper's order, then label
+    return (row.task, row.num_samples if isinstance(row.num_samples, int) else 0,
+            _AGENT_ORDER.get(row.agent, 5), row.label)
 
 
 def welch_less(a: Sequence[float], b: Sequence[float]) -> float:
@@ -140,9 +150,10 @@ def paired_less(a: dict[int, float], b: dict[int, float]) -> tuple[float, float,
     return float(np.mean(x - y)), float(stats.ttest_rel(x, y, alternative="less").pvalue), len(common)
 
 
-def default_comparisons(rows: Sequence[Row]) -> list[tuple[str, str]]:
-    """SOPPI vs every other planner at equal K and H, and SOPPI at its smallest K vs the others at their
-    largest K (the paper's Table I tests), each within one task (env settings and episode length)."""
+def default_comparisons(rows: Sequence[Row], across_k: bool = True) -> list[tuple[str, str]]:
+    """SOPPI vs every other planner at equal K and H, and (``across_k``) SOPPI at its smallest K vs the
+    others at their largest K (the paper's Table I tests), each within one task (env settings and
+    episode length)."""
     pairs = []
     for task in dict.fromkeys(r.task for r in rows):
         soppi = [r for r in rows if r.agent == "soppi" and r.task == task]
@@ -151,7 +162,7 @@ def default_comparisons(rows: Sequence[Row]) -> list[tuple[str, str]]:
             for o in others:
                 if o.num_samples == s.num_samples and o.horizon == s.horizon:
                     pairs.append((s.label, o.label))
-        if soppi and others:
+        if soppi and others and across_k:
             smallest = min(soppi, key=lambda r: r.num_samples or 0)
             largest_k = max(o.num_samples or 0 for o in others)
             for o in others:
@@ -251,8 +262,9 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
     Args:
         root: the sweep folder.
         out_dir: where to write (default: ``root``).
-        comparisons: pairs ``[row label, baseline label]``; None: the ones the runs' config lists
-            (``report.comparisons``), else :func:`default_comparisons`.
+        comparisons: pairs ``[row label, baseline label]``, or ``"equal_k"`` (SOPPI vs the others at equal
+            K only); None: what the runs' config lists (``report.comparisons``), else
+            :func:`default_comparisons`.
         figures: also draw the figures (response bands, first-action distributions, metric vs K).
     """
     root = Path(root)
@@ -273,7 +285,9 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
     if comparisons is None:
         listed = [run["config"].get("report", {}).get("comparisons") for run in runs]
         listed = [c for c in listed if c]
-        comparisons = listed[0] if listed else default_comparisons(rows)
+        comparisons = listed[0] if listed else None
+    if comparisons is None or comparisons == "equal_k":
+        comparisons = default_comparisons(rows, across_k=comparisons is None)
     metrics = _metric_names(rows)
     lines += ["", "## Results (mean ± std over seeds)", "", *summary_table(rows, metrics)]
     lines += ["", "Settling times of runs that did not settle are left out of the mean and counted in the last "

@@ -4,6 +4,8 @@
 name: particle_efficiency
 episode_steps: 400
 progress: false
+report:
+  comparisons: equal_k
 hydra:
   mode: MULTIRUN
   sweeper:

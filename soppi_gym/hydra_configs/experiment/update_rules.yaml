@@ -4,6 +4,12 @@
 name: update_rules
 episode_steps: 400
 progress: false
+report:
+  comparisons:
+    - ["MPPI H=80, K=500, update=noise", "MPPI H=80, K=500, update=samples"]
+    - ["SOPPI H=80, K=500, update=noise", "SOPPI H=80, K=500, update=samples"]
+    - ["SOPPI H=80, K=500, update=noise", "MPPI H=80, K=500, update=noise"]
+    - ["SOPPI H=80, K=500, update=samples", "MPPI H=80, K=500, update=samples"]
 hydra:
   mode: MULTIRUN
   sweeper:
