@@ -46,7 +46,7 @@ class ZeroCost:
 def test_prior_term_pulls_the_mppi_step_toward_the_nominal():
     """With a zero task cost only the prior term weighs the samples: E_w[ε] = (1 − α)(μ − U)."""
     config = SVGMPPIConfig(num_samples=20000, horizon=4, guide_samples=16, guide_iterations=3, noise_sigma=1.0,
-                           prior_weight=0.1, seed=0)
+                           prior_weight=0.1, sigma_range=(0.3, 3.0), seed=0)
     planner = SVGMPPIPlanner(config, CartPoleDynamics(), ZeroCost())
     state = planner.initial_state()
     # all iterates cost 0, so the nominal is the starting guide; it is near U = 0 so that the importance

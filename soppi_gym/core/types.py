@@ -297,8 +297,11 @@ class SVGMPPIConfig(MPPIConfig):
     ``"adam"`` in ``"autograd"`` mode (see :mod:`soppi_gym.core.optim`)."""
     guide_noise_sigma: float | None = None
     """σ_g of the guide's gradient samples. None: ``noise_sigma``."""
-    sigma_range: tuple[float, float] = (0.3, 3.0)
-    """The fitted per-timestep sampling std is clamped to ``[lo·σ, hi·σ]``."""
+    sigma_range: tuple[float, float] = (1.0, 3.0)
+    """The fitted per-timestep sampling std is clamped to ``[lo·σ, hi·σ]``. The fit almost never decides
+    (the cost-weighted std of ~L nearly equal iterates is tiny), so ``lo`` is in effect the sampling std.
+    Default ``lo = 1``: never narrower than MPPI's σ. The reference code's ratio (0.3, its steering
+    task's min/default covariance) made the autograd mode drift the cart-pole's cart by 1.5–2.6 m."""
     prior_weight: float = 0.1
     """α of the prior term ``λ (1 − α) Σ_t (U_t − μ_t) ε_t / σ_t²`` pulling the MPPI step toward the nominal."""
     grad_mode: GradMode = "score"

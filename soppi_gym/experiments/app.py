@@ -239,6 +239,8 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
         "metrics": metrics,
         "wall_seconds": time.time() - started,
         "code": _code_version(),
+        "planner_config": dataclasses.asdict(agent.config) if dataclasses.is_dataclass(getattr(agent, "config", None))
+        else None,  # every hyperparameter as the planner used it (the config's nulls resolved)
         "dt": episode.dt,
         "series": {
             "t": episode.times[1:],
