@@ -15,7 +15,7 @@ export OMP_NUM_THREADS=1
 # 1. the defaults (M=1, ε=0.5, α=1, median bandwidth), MPPI alongside
 $PY -m soppi_gym -m agent=mppi,soppi "${common[@]}"
 # 2. SVGD step size ε, steps M, driving scale α, a fixed bandwidth
-$PY -m soppi_gym -m agent=soppi agent.svgd_step_size=0.1,2.0,8.0 "${common[@]}"
+$PY -m soppi_gym -m agent=soppi agent.svgd_step_size=2.0,8.0 "${common[@]}"
 $PY -m soppi_gym -m agent=soppi agent.svgd_steps=3 "${common[@]}"
 $PY -m soppi_gym -m agent=soppi agent.likelihood_scale=5.0 "${common[@]}"
 $PY -m soppi_gym -m agent=soppi agent.bandwidth=1.0 "${common[@]}"
