@@ -68,33 +68,57 @@ def plot_response_bands(rows: Sequence[Any], path: Path) -> Path | None:
     return path
 
 
+def _weighted_density(values: np.ndarray, weights: np.ndarray, grid: np.ndarray, bandwidth: float) -> np.ndarray:
+    # a Gaussian kernel density of weighted points (weights summing to 1 give a density)
+    z = (grid[:, None] - values[None, :]) / bandwidth
+    return (np.exp(-0.5 * z**2) @ weights) / (bandwidth * math.sqrt(2 * math.pi))
+
+
 def plot_first_actions(rows: Sequence[Any], path: Path) -> Path | None:
-    """Weighted histograms of the candidate first actions (first action dim) at each recorded step,
-    pooled over seeds. Step 0 is the same state for every planner; later steps are matched times."""
+    """Weighted densities of the candidate first actions (first action dim) at each recorded step,
+    pooled over seeds, one panel row per K. Step 0 is the same state for every planner; later steps
+    are matched times."""
     steps = sorted({int(k) for row in rows for run in row.runs for k in (run.get("first_actions") or {})})
     if not steps:
         return None
+    ks = sorted({row.num_samples for row in rows if row.num_samples is not None}) or [None]
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(steps), figsize=(3.6 * len(steps), 3.2), squeeze=False)
+    fig, axes = plt.subplots(len(ks), len(steps), figsize=(3.6 * len(steps), 2.6 * len(ks)), squeeze=False)
     dt = float(rows[0].runs[0].get("dt", 0.02))
-    for ax, step in zip(axes[0], steps, strict=True):
-        for row in rows:
-            values, weights = [], []
-            for run in row.runs:
-                record = (run.get("first_actions") or {}).get(str(step))
-                if record:
-                    actions = np.asarray(record["actions"], dtype=np.float64).reshape(len(record["weights"]), -1)
-                    values.append(actions[:, 0])
-                    weights.append(np.asarray(record["weights"], dtype=np.float64) / max(len(row.runs), 1))
-            if values:
-                ax.hist(np.concatenate(values), bins=40, weights=np.concatenate(weights), histtype="step",
-                        label=row.label, density=True)
-        ax.set_title(f"t = {step * dt:.2f} s" + (" (same state)" if step == 0 else ""))
-        ax.set_xlabel("first action")
-    axes[0][0].set_ylabel("weighted density")
-    axes[0][-1].legend(fontsize=6)
+    for r, k in enumerate(ks):
+        for c, step in enumerate(steps):
+            ax = axes[r][c]
+            pooled = []
+            for row in rows:
+                if k is not None and row.num_samples != k:
+                    continue
+                values, weights = [], []
+                for run in row.runs:
+                    record = (run.get("first_actions") or {}).get(str(step))
+                    if record and record["weights"]:
+                        w = np.asarray(record["weights"], dtype=np.float64)
+                        values.append(np.asarray(record["actions"], dtype=np.float64).reshape(len(w), -1)[:, 0])
+                        weights.append(w / max(w.sum(), 1e-300))
+                if values:
+                    pooled.append((row.label, np.concatenate(values), np.concatenate(weights) / len(values)))
+            if pooled:
+                everything = np.concatenate([v for _, v, _ in pooled])
+                low, high = float(everything.min()), float(everything.max())
+                span = max(high - low, 1e-6)
+                grid = np.linspace(low - 0.05 * span, high + 0.05 * span, 400)
+                for label, v, w in pooled:
+                    ax.plot(grid, _weighted_density(v, w, grid, 0.03 * span + 1e-9), lw=1.1, label=label)
+            if r == 0:
+                ax.set_title(f"t = {step * dt:.2f} s" + (" (same state)" if step == 0 else ""))
+            if c == 0:
+                ax.set_ylabel("weighted density" + (f"\nK = {k}" if k is not None else ""))
+            if r == len(ks) - 1:
+                ax.set_xlabel("first action")
+            if c == len(steps) - 1 and pooled:
+                ax.legend(fontsize=6)
+    fig.suptitle("Candidate first actions weighted by the planner's weights, pooled over seeds")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 
