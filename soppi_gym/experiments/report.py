@@ -274,7 +274,9 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
     out_dir.mkdir(parents=True, exist_ok=True)
     runs, problems = load_runs(root)
     rows = group_runs(runs)
-    lines = [f"# Report: {root.name}", "", f"{len(runs)} complete runs in {len(rows)} rows, from `{root}`."]
+    names = sorted({str(run["config"].get("name")) for run in runs if run["config"].get("name")})
+    title = names[0] if len(names) == 1 and names[0] != "default" else root.name
+    lines = [f"# Report: {title}", "", f"{len(runs)} complete runs in {len(rows)} rows, from `{root}`."]
     if problems:
         lines += ["", f"Skipped {len(problems)} unusable record(s):", *[f"- {p}" for p in problems]]
     if not rows:
@@ -291,7 +293,9 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
     metrics = _metric_names(rows)
     lines += ["", "## Results (mean ± std over seeds)", "", *summary_table(rows, metrics)]
     lines += ["", "Settling times of runs that did not settle are left out of the mean and counted in the last "
-              "column.", "", "## Update rule and clamping per row", "", *_update_rules(rows)]
+              "column. `ms_per_step` is the wall time of each `predict` during the sweep, on whatever load the "
+              "machine had (the benchmarks in `benchmarks/` time planners fairly, interleaved in one process).",
+              "", "## Update rule and clamping per row", "", *_update_rules(rows)]
     if comparisons:
         lines += ["", "## Significance", "", "Welch: one-tailed Welch t-test over runs; paired: mean difference "
                   "(row − baseline) over common seeds and its one-tailed paired t-test. Bold: p < 0.05.", "",

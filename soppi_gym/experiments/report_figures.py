@@ -42,20 +42,25 @@ def plot_response_bands(rows: Sequence[Any], path: Path) -> Path | None:
         trajectories = [s for s in (_cartpole_states(run) for run in row.runs) if s is not None]
         if trajectories:
             n = min(len(s) for s in trajectories)
-            data.append((row.label, np.stack([s[:n] for s in trajectories]), float(row.runs[0].get("dt", 0.02))))
+            data.append((row, np.stack([s[:n] for s in trajectories]), float(row.runs[0].get("dt", 0.02))))
     if not data:
         return None
     plt = _pyplot()
-    fig, (ax_x, ax_theta) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
-    for label, stack, dt in data:
+    agents = list(dict.fromkeys(row.agent for row, _, _ in data))
+    ks = sorted({row.num_samples or 0 for row, _, _ in data})
+    styles = ["-", "--", ":", "-."]
+    fig, (ax_x, ax_theta) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for row, stack, dt in data:
         t = np.arange(stack.shape[1]) * dt
-        # |θ| so that swing-ups to either side average instead of cancelling
-        for ax, series in ((ax_x, stack[:, :, 0]), (ax_theta, np.abs(wrap_angle_np(stack[:, :, 2])))):
+        color = f"C{agents.index(row.agent) % 10}"
+        style = styles[ks.index(row.num_samples or 0) % len(styles)]
+        # |x| and |θ|, so that runs to either side average instead of cancelling
+        for ax, series in ((ax_x, np.abs(stack[:, :, 0])), (ax_theta, np.abs(wrap_angle_np(stack[:, :, 2])))):
             mean, std = series.mean(0), series.std(0)
-            (line,) = ax.plot(t, mean, label=f"{label} (n={len(stack)})", lw=1.2)
-            ax.fill_between(t, mean - std, mean + std, color=line.get_color(), alpha=0.15, lw=0)
+            ax.plot(t, mean, label=f"{row.label} (n={len(stack)})", lw=1.2, color=color, ls=style)
+            ax.fill_between(t, np.maximum(mean - std, 0), mean + std, color=color, alpha=0.08, lw=0)
     ax_theta.axhline(0.1 * math.pi, color="grey", lw=0.8, ls="--")
-    ax_x.set_ylabel("x (m)")
+    ax_x.set_ylabel("|x| (m)")
     ax_theta.set_ylabel("|θ| (rad, 0 = upright)")
     ax_theta.set_xlabel("time (s)")
     ax_x.legend(fontsize=7)
