@@ -88,12 +88,22 @@ def load_runs(root: str | Path) -> tuple[list[dict[str, Any]], list[str]]:
     return runs, problems
 
 
+def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for key, value in values.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
 def _settings(run: dict[str, Any]) -> dict[str, Any]:
-    # everything that defines a row: the agent's settings but its seed and label, the env, the episode length
+    # everything that defines a row, flattened to dotted keys: the agent's settings but its seed and label,
+    # the env, the episode length
     config = run["config"]
     agent = {k: v for k, v in config.get("agent", {}).items() if k not in ("seed", "label")}
-    env = {f"env.{k}": v for k, v in (config.get("env") or {}).items()}
-    return {**agent, **env, "episode_steps": config.get("episode_steps")}
+    return _flatten({**agent, "env": config.get("env") or {}, "episode_steps": config.get("episode_steps")})
 
 
 def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
@@ -113,8 +123,10 @@ def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
             continue
         split: dict[str, list[dict[str, Any]]] = defaultdict(list)
         for run, s in zip(members, settings, strict=True):
-            suffix = ", ".join(f"{k}={s.get(k)}" for k in varying)
-            split[f"{label}, {suffix}"].append(run)
+            # the keys this row sets (null means the default, left out), e.g. "svgd_step_size=2.0"
+            shown = [k for k in varying if s.get(k) is not None and not k.endswith("_target_")]
+            suffix = ", ".join(f"{k}={s[k]}" for k in shown)
+            split[f"{label}, {suffix}" if suffix else label].append(run)
         rows.extend(Row(name, group) for name, group in split.items())
     return sorted(rows, key=_row_order)
 
