@@ -11,6 +11,7 @@ refines the samples there) and nothing else; planners with another step (Stein M
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from torch import Tensor
@@ -106,6 +107,12 @@ class Planner:
         autograd = getattr(self.config, "grad_mode", None) == "autograd"
         if autograd and not getattr(self.dynamics, "differentiable", False):
             raise ValueError("grad_mode='autograd' needs a differentiable model (dynamics.differentiable is False)")
+
+    def _by_grad_mode(self, value: Any, score: Any, autograd: Any) -> Any:
+        # a hyperparameter whose None default depends on grad_mode (the baselines' steps, iterations, optimizer)
+        if value is not None:
+            return value
+        return score if getattr(self.config, "grad_mode", "score") == "score" else autograd
 
     def plan(self, x0: Tensor, plan_state: PlanState, fill: Tensor | None = None) -> tuple[Tensor, PlanState]:
         """One control step from state ``x0`` [nx]; returns ``(action [nu], new plan_state)``."""

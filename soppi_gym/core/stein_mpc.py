@@ -72,14 +72,8 @@ class SteinMPCPlanner(Planner):
             self.step_size = config.num_particles * self.sigma**2
         else:
             self.step_size = torch.full_like(self.sigma, 0.05)
-        if config.iterations is not None:
-            self.iterations = config.iterations
-        else:
-            self.iterations = 1 if config.grad_mode == "score" else 100
-        if config.optimizer is not None:
-            self.optimizer = config.optimizer
-        else:
-            self.optimizer = "sgd" if config.grad_mode == "score" else "adam"
+        self.iterations = self._by_grad_mode(config.iterations, 1, 100)
+        self.optimizer = self._by_grad_mode(config.optimizer, "sgd", "adam")
         prior = config.prior_sigma if config.prior_sigma is not None else math.sqrt(sigma2)
         self.prior_sigma = float(prior)
 

@@ -60,14 +60,8 @@ class SVGMPPIPlanner(Planner):
             self.guide_step = 0.5 * self.guide_sigma**2
         else:
             self.guide_step = torch.full_like(self.sigma, 0.05)
-        if config.guide_iterations is not None:
-            self.iterations = config.guide_iterations
-        else:
-            self.iterations = 10 if config.grad_mode == "score" else 100
-        if config.optimizer is not None:
-            self.optimizer = config.optimizer
-        else:
-            self.optimizer = "sgd" if config.grad_mode == "score" else "adam"
+        self.iterations = self._by_grad_mode(config.guide_iterations, 10, 100)
+        self.optimizer = self._by_grad_mode(config.optimizer, "sgd", "adam")
 
     def initial_state(self, seed: int | None = None) -> PlanState:
         """U = 0 and guide = 0 (clamped into the bounds); generator seeded with ``seed``."""
