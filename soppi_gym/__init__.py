@@ -1,10 +1,20 @@
-"""soppi_gym: sampling-based MPC (MPPI, SOPPI) as Stable-Baselines3-style agents for Gymnasium envs.
+"""soppi_gym: sampling-based MPC (MPPI, SOPPI, Stein MPC, SVG-MPPI) as Stable-Baselines3-style agents
+for Gymnasium envs, and a Hydra experiments app (``python -m soppi_gym``).
 
 Importing the package registers its envs (``soppi_gym/CartPoleSwingUp-v0``).
 """
 
 from soppi_gym import envs  # noqa: F401  (registers the envs)
-from soppi_gym.agents import AGENTS, MPCAgent, MPPIAgent, SOPPIAgent, SteinMPCAgent, SVGMPPIAgent, make_agent
+from soppi_gym.agents import (
+    AGENTS,
+    MPCAgent,
+    MPPIAgent,
+    SB3Agent,
+    SOPPIAgent,
+    SteinMPCAgent,
+    SVGMPPIAgent,
+    make_agent,
+)
 from soppi_gym.core import MPPIConfig, SOPPIConfig
 from soppi_gym.envs import CartPoleSwingUpEnv, PlanningTask
 
@@ -15,6 +25,7 @@ __all__ = [
     "MPPIAgent",
     "MPPIConfig",
     "PlanningTask",
+    "SB3Agent",
     "SOPPIAgent",
     "SOPPIConfig",
     "SVGMPPIAgent",

@@ -48,14 +48,17 @@ class Row:
 
     @property
     def agent(self) -> str:
+        """The agent's name (``mppi``, ``soppi``, …)."""
         return self.runs[0].get("agent", self.runs[0]["config"]["agent"].get("name", "?"))
 
     @property
     def num_samples(self) -> int | None:
+        """K as configured (None for agents without one)."""
         return self.runs[0]["config"]["agent"].get("num_samples")
 
     @property
     def horizon(self) -> int | None:
+        """H as configured (None for agents without one)."""
         return self.runs[0]["config"]["agent"].get("horizon")
 
     @property
