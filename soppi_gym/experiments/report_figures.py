@@ -27,6 +27,13 @@ def _pyplot() -> Any:
     return plt
 
 
+def _save(plt: Any, fig: Any, path: Path, dpi: int) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def _cartpole_states(run: dict[str, Any]) -> np.ndarray | None:
     states = np.asarray(run.get("series", {}).get("state", []), dtype=np.float64)
     if states.ndim != 2 or states.shape[1] != 4:
@@ -67,10 +74,7 @@ def plot_response_bands(rows: Sequence[Any], path: Path) -> Path | None:
     for ax in (ax_x, ax_theta):
         ax.grid(alpha=0.3)
     fig.suptitle("Mean ± std over seeds")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, dpi=110)
 
 
 def _weighted_density(values: np.ndarray, weights: np.ndarray, grid: np.ndarray, bandwidth: float) -> np.ndarray:
@@ -122,10 +126,7 @@ def plot_first_actions(rows: Sequence[Any], path: Path) -> Path | None:
             if c == len(steps) - 1 and pooled:
                 ax.legend(fontsize=6)
     fig.suptitle("Candidate first actions weighted by the planner's weights, pooled over seeds")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, dpi=100)
 
 
 def _family(row: Any) -> str:
@@ -178,10 +179,7 @@ def plot_metric_vs_samples(rows: Sequence[Any], path: Path) -> Path | None:
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
     fig.suptitle("Mean and 95 % confidence interval over seeds (settled runs only for settling times)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, dpi=110)
 
 
 def draw_figures(rows: Sequence[Any], root: Path) -> list[Path]:
