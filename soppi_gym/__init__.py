@@ -1,10 +1,11 @@
 """soppi_gym: sampling-based MPC (MPPI, SOPPI, Stein MPC, SVG-MPPI) as Stable-Baselines3-style agents
 for Gymnasium envs, and a Hydra experiments app (``python -m soppi_gym``).
 
-Importing the package registers its envs (``soppi_gym/CartPoleSwingUp-v0``).
+Importing the package registers its envs (``soppi_gym/CartPoleSwingUp-v0``). Any Gymnasium MuJoCo env is
+plannable as it comes: ``SOPPIAgent(gym.make("Hopper-v5"), gradients="finite_difference")``.
 """
 
-from soppi_gym import envs  # noqa: F401  (registers the envs)
+from soppi_gym import costs, envs  # noqa: F401  (envs: registers the envs)
 from soppi_gym.agents import (
     AGENTS,
     MPCAgent,
@@ -17,6 +18,7 @@ from soppi_gym.agents import (
 )
 from soppi_gym.core import MPPIConfig, SOPPIConfig
 from soppi_gym.envs import CartPoleSwingUpEnv, PlanningTask
+from soppi_gym.envs.wrappers import MujocoSimulator, PlannableEnv, make_plannable
 
 __all__ = [
     "AGENTS",
@@ -24,12 +26,16 @@ __all__ = [
     "MPCAgent",
     "MPPIAgent",
     "MPPIConfig",
+    "MujocoSimulator",
+    "PlannableEnv",
     "PlanningTask",
     "SB3Agent",
     "SOPPIAgent",
     "SOPPIConfig",
     "SVGMPPIAgent",
     "SteinMPCAgent",
+    "costs",
     "make_agent",
+    "make_plannable",
 ]
 __version__ = "0.1.0"

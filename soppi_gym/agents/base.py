@@ -9,7 +9,7 @@ of a batch; ``episode_start[i]`` resets plan i's warm start.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -18,7 +18,9 @@ from gymnasium import spaces
 
 from soppi_gym.core.planner import Planner
 from soppi_gym.core.types import Cost, Dynamics, PlanDiagnostics, PlannerConfig, PlanState
+from soppi_gym.costs.callable import as_cost
 from soppi_gym.envs.task import get_planning_task
+from soppi_gym.models.gradients import GRADIENT_SOURCES, resolve_gradient_model
 
 __all__ = ["MPCAgent"]
 
@@ -28,9 +30,23 @@ class MPCAgent:
 
     Args:
         env: a Gymnasium env (or vec env) providing the spaces and, unless ``model`` and ``cost`` are
-            given, the planning task (``env.unwrapped.planning_task()``).
+            given, the planning task: ``env.unwrapped.planning_task()`` for our envs; for any MuJoCo env
+            (found through ``env.unwrapped``), rollouts on the simulator from its current state, with
+            ``cost`` or the cost shipped for it (:mod:`soppi_gym.envs.mujoco_tasks`).
         model: the dynamics model (overrides the env's).
-        cost: the task cost (overrides the env's).
+        cost: the task cost (overrides the env's): a :class:`~soppi_gym.core.types.Cost`, or a batched
+            function ``cost(x_next [K, nx], u [K, nu]) -> [K]``; for MuJoCo envs ``x = [qpos, qvel]``
+            (plus ``act`` when the model has activations).
+        terminal_cost: with a cost function, an optional ``terminal_cost(x_H [K, nx]) -> [K]``.
+        gradients: where gradients come from, for the planners that use them (SOPPI, and the baselines'
+            ``grad_mode="autograd"``; MPPI ignores it): ``"autograd"`` (through a differentiable model;
+            the default when the model is differentiable), ``"finite_difference"`` (perturbed steps of
+            the model itself, e.g. MuJoCo; the default otherwise), ``"learned"`` (a learned one-step
+            model, see ``gradient_weights``), or a differentiable model object. States and costs always
+            come from ``model``; only the derivatives come from the gradient source.
+        gradient_weights: with ``gradients="learned"``, the weights file of a learned model
+            (``python -m soppi_gym.train_dynamics``).
+        nthread: threads of the MuJoCo rollouts (default: the CPU cores available).
         config: a complete config object; otherwise one is built from the task's defaults and
             ``hyperparameters``.
         observation_space: needed when ``env`` is None to check observations (default: a state [nx]).
@@ -47,21 +63,30 @@ class MPCAgent:
         env: Any = None,
         *,
         model: Dynamics | None = None,
-        cost: Cost | None = None,
+        cost: Cost | Callable[..., Any] | None = None,
+        terminal_cost: Callable[..., Any] | None = None,
+        gradients: str | Dynamics | None = None,
+        gradient_weights: str | None = None,
+        nthread: int | None = None,
         config: PlannerConfig | None = None,
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
         planner_kwargs: dict[str, Any] | None = None,
         **hyperparameters: Any,
     ) -> None:
+        if cost is not None or terminal_cost is not None:
+            if cost is None:
+                raise ValueError("terminal_cost= needs a running cost function as cost=")
+            cost = as_cost(cost, terminal_cost)
         task = None
         if model is None or cost is None:
             if env is None:
                 raise ValueError("pass env= (one that provides a planning task) or both model= and cost=")
-            task = get_planning_task(env)
+            task = get_planning_task(env, cost=cost if model is None else None, nthread=nthread)
         self.model = model if model is not None else task.dynamics
         self.cost = cost if cost is not None else task.cost
         self.state_from_observation = task.state_from_observation if task is not None else np.asarray
+        self.state_from_env = task.state_from_env if task is not None and model is None else None
         self.observation_space = observation_space or getattr(env, "observation_space", None)
         self.action_space = action_space or getattr(env, "action_space", None)
         if config is None:
@@ -75,8 +100,23 @@ class MPCAgent:
         else:
             config = dataclasses.replace(config, **self._box_bounds(config))
         self.config = config
-        self.planner = self.planner_class(config, self.model, self.cost, **(planner_kwargs or {}))
+        planner_kwargs = dict(planner_kwargs or {})
+        if self.uses_gradients(config) and "gradient_model" not in planner_kwargs:
+            planner_kwargs["gradient_model"] = resolve_gradient_model(
+                gradients, self.model, config, env=env, weights=gradient_weights
+            )
+        elif isinstance(gradients, str) and gradients not in GRADIENT_SOURCES:
+            raise ValueError(f"gradients must be one of {GRADIENT_SOURCES} or a model, got {gradients!r}")
+        self.planner = self.planner_class(config, self.model, self.cost, **planner_kwargs)
         self._plan_states: list[PlanState] = []
+
+    @staticmethod
+    def uses_gradients(config: PlannerConfig) -> bool:
+        """Whether a planner with this config takes cost gradients (SOPPI refining its samples, or a
+        baseline in ``grad_mode="autograd"``)."""
+        if hasattr(config, "svgd_steps"):
+            return config.svgd_steps > 0 and config.svgd_step_size > 0
+        return getattr(config, "grad_mode", None) == "autograd"
 
     def _make_config(self, values: dict[str, Any]) -> PlannerConfig:
         names = {f.name for f in dataclasses.fields(self.config_class)}
@@ -124,7 +164,10 @@ class MPCAgent:
         for i in range(n):
             if starts[i]:
                 plans[i] = self.planner.reset(plans[i])
-            x0 = np.asarray(self.state_from_observation(batch[i]), dtype=np.float64)
+            if self.state_from_env is not None:  # the simulator's true state (MuJoCo)
+                x0 = np.asarray(self.state_from_env(i), dtype=np.float64)
+            else:
+                x0 = np.asarray(self.state_from_observation(batch[i]), dtype=np.float64)
             action, plans[i] = self.planner.plan(torch.from_numpy(x0), plans[i])
             actions[i] = action.detach().cpu().numpy()
         if isinstance(self.action_space, spaces.Box):

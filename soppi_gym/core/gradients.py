@@ -9,11 +9,17 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from soppi_gym.core.rollout import rollout_costs, rollout_states
+from soppi_gym.core.rollout import rollout_costs, rollout_states, running_cost
 from soppi_gym.core.sampling import clamp_actions
 from soppi_gym.core.types import Cost, Dynamics
 
-__all__ = ["AutogradGradient", "sequence_cost_gradient", "sequence_cost_gradient_autograd"]
+__all__ = [
+    "AutogradGradient",
+    "FiniteDifferenceDynamics",
+    "SurrogateGradientDynamics",
+    "sequence_cost_gradient",
+    "sequence_cost_gradient_autograd",
+]
 
 
 class AutogradGradient:
@@ -40,8 +46,9 @@ class AutogradGradient:
         """Shapes: ``x`` [K, nx] (a constant), ``u`` [K, nu] -> ``∇_u L`` [K, nu]."""
         with torch.enable_grad():
             u = u.detach().requires_grad_(True)
-            x_next = self.dynamics.step(x.detach(), u)
-            loss = self.cost.running(x_next, u, t)
+            x = x.detach()
+            x_next = self.dynamics.step(x, u)
+            loss = running_cost(self.cost, x_next, u, t, x)
             if t == self.horizon - 1:
                 loss = loss + self.cost.terminal(x_next)
             (grad,) = torch.autograd.grad(loss.sum(), u)
@@ -97,7 +104,7 @@ def sequence_cost_gradient(
                     jac_u[:, i] = gu
         trajectory = states.detach().requires_grad_(True)
         actions = bounded.detach().requires_grad_(True)
-        costs = rollout_costs(cost, trajectory, actions)
+        costs = rollout_costs(cost, trajectory, actions, x0)
         grad_states, grad_actions = None, None
         if costs.requires_grad:
             grad_states, grad_actions = torch.autograd.grad(costs.sum(), (trajectory, actions), allow_unused=True)
@@ -130,9 +137,152 @@ def sequence_cost_gradient_autograd(
         for t in range(theta.shape[1]):
             x = dynamics.step(x, bounded[:, t])
             states.append(x)
-        costs = rollout_costs(cost, torch.stack(states, dim=1), bounded)
+        costs = rollout_costs(cost, torch.stack(states, dim=1), bounded, x0)
         grad = None
         if costs.requires_grad:
             (grad,) = torch.autograd.grad(costs.sum(), theta, allow_unused=True)
     grad = torch.zeros_like(sequences) if grad is None else torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
     return costs.detach(), grad
+
+
+def _as_bound(value: Tensor | float | None, like: Tensor) -> Tensor | None:
+    if value is None:
+        return None
+    return torch.as_tensor(value, dtype=like.dtype, device=like.device).expand(like.shape[-1])
+
+
+class FiniteDifferenceDynamics:
+    """A non-differentiable model made differentiable by finite differences of its ``step``.
+
+    The forward pass is the model's own step; the backward pass gets the one-step Jacobians
+    ``∂f/∂u`` (and ``∂f/∂x`` when the state needs a gradient, as in the baselines' whole-horizon
+    gradients) from *one* batched call of ``step`` on the ``K·(n+1)`` perturbed rows (the base row
+    included, so base and perturbed steps take the same path), computed once per forward pass and in
+    float64 whatever the planner's dtype. Differences are one-sided: forward, except where ``u + eps``
+    would leave the action bounds, there backward (MuJoCo clamps controls at ``ctrlrange``, so a
+    difference across a bound would halve the derivative).
+
+    Works for any :class:`~soppi_gym.core.types.Dynamics`, e.g. the MuJoCo rollout model with RK4
+    integrators, where ``mjd_transitionFD`` refuses.
+
+    Args:
+        dynamics: the model (``step`` is all it needs).
+        eps: the perturbation, in action (and state) units.
+        action_low, action_high: bounds of the actions (None: unbounded).
+    """
+
+    differentiable = True
+
+    def __init__(
+        self,
+        dynamics: Dynamics,
+        eps: float = 1e-4,
+        action_low: Tensor | float | None = None,
+        action_high: Tensor | float | None = None,
+    ) -> None:
+        if not (isinstance(eps, (int, float)) and 0 < eps < 1):
+            raise ValueError(f"eps must be a number in (0, 1), got {eps!r}")
+        self.dynamics = dynamics
+        self.nx, self.nu = dynamics.nx, dynamics.nu
+        self.eps = float(eps)
+        self.action_low = action_low
+        self.action_high = action_high
+
+    def step(self, x: Tensor, u: Tensor) -> Tensor:
+        """The model's step; differentiable (by finite differences) when ``x`` or ``u`` needs a gradient."""
+        if torch.is_grad_enabled() and (x.requires_grad or u.requires_grad):
+            return _FiniteDifferenceStep.apply(x, u, self)
+        return self.dynamics.step(x, u)
+
+    def rollout(self, x0: Tensor, actions: Tensor) -> Tensor:
+        """The model's rollout (graph-free): states [K, H, nx]."""
+        return rollout_states(self.dynamics, x0, actions)
+
+    def jacobian(self, x: Tensor, u: Tensor, wrt: str) -> tuple[Tensor, Tensor]:
+        """``(f(x, u) [K, nx], ∂f/∂u [K, nx, nu])`` for ``wrt="u"``, or ``(f, ∂f/∂x [K, nx, nx])`` for
+        ``wrt="x"``, from one batched step of the K·(n+1) rows (in x's dtype)."""
+        if wrt not in ("x", "u"):
+            raise ValueError(f"wrt must be 'x' or 'u', got {wrt!r}")
+        x64, u64 = x.detach().double(), u.detach().double()
+        K = x64.shape[0]
+        n = self.nu if wrt == "u" else self.nx
+        point = u64 if wrt == "u" else x64
+        step = torch.full((K, n), self.eps, dtype=torch.float64, device=x.device)
+        if wrt == "u":
+            high = _as_bound(self.action_high, u64)
+            if high is not None:  # backward differences where a forward step would cross the upper bound
+                step = torch.where(u64 + self.eps > high, -step, step)
+        perturbed = point.unsqueeze(1).repeat(1, n + 1, 1)  # [K, n+1, n]: row 0 the base point
+        perturbed[:, 1:].add_(torch.diag_embed(step))
+        rows_x = x64.unsqueeze(1).expand(K, n + 1, self.nx) if wrt == "u" else perturbed
+        rows_u = perturbed if wrt == "u" else u64.unsqueeze(1).expand(K, n + 1, self.nu)
+        y = self.dynamics.step(rows_x.reshape(-1, self.nx), rows_u.reshape(-1, self.nu)).double()
+        y = y.view(K, n + 1, self.nx)
+        jac = (y[:, 1:] - y[:, :1]).div_(step.unsqueeze(-1))  # [K, n, nx]
+        return y[:, 0].to(x.dtype), jac.transpose(1, 2).to(x.dtype)
+
+
+class _FiniteDifferenceStep(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, x: Tensor, u: Tensor, model: FiniteDifferenceDynamics) -> Tensor:
+        ctx.model = model
+        ctx.jacobians = {}
+        ctx.save_for_backward(x, u)
+        if ctx.needs_input_grad[1]:  # SOPPI's case: the base step and ∂f/∂u in one batched call
+            y, ctx.jacobians["u"] = model.jacobian(x, u, "u")
+            return y
+        return model.dynamics.step(x.detach(), u.detach())
+
+    @staticmethod
+    def backward(ctx, grad_output: Tensor):
+        x, u = ctx.saved_tensors
+        grads = []
+        for index, wrt in enumerate(("x", "u")):
+            if not ctx.needs_input_grad[index]:
+                grads.append(None)
+                continue
+            if wrt not in ctx.jacobians:  # once per forward pass, however many backward passes use it
+                ctx.jacobians[wrt] = ctx.model.jacobian(x, u, wrt)[1]
+            grads.append(torch.einsum("ki,kij->kj", grad_output, ctx.jacobians[wrt].to(grad_output.dtype)))
+        return grads[0], grads[1], None
+
+
+class SurrogateGradientDynamics:
+    """Values from one model, gradients from another: ``f(x, u) + g(x, u) − stop_grad(g(x, u))``.
+
+    The planner's states (and so every cost) are the true model's (``dynamics``, e.g. MuJoCo), while
+    ``∂f/∂u`` and ``∂f/∂x`` are the differentiable surrogate's (``gradient_model``, e.g. a learned
+    one-step model): the paper's "recurrent neural network to approximate gradients of the dynamics".
+
+    Args:
+        dynamics: the model whose values are used.
+        gradient_model: a differentiable model with the same ``nx`` and ``nu``.
+    """
+
+    differentiable = True
+
+    def __init__(self, dynamics: Dynamics, gradient_model: Dynamics) -> None:
+        for name in ("nx", "nu"):
+            if getattr(gradient_model, name, None) != getattr(dynamics, name, None):
+                raise ValueError(
+                    f"gradient_model.{name} = {getattr(gradient_model, name, None)!r} must equal "
+                    f"dynamics.{name} = {getattr(dynamics, name, None)!r}"
+                )
+        if not getattr(gradient_model, "differentiable", False):
+            raise ValueError("gradient_model must be differentiable (gradient_model.differentiable is False)")
+        self.dynamics = dynamics
+        self.gradient_model = gradient_model
+        self.nx, self.nu = dynamics.nx, dynamics.nu
+
+    def step(self, x: Tensor, u: Tensor) -> Tensor:
+        """The true model's step, carrying the surrogate's derivatives when a gradient is needed."""
+        with torch.no_grad():
+            value = self.dynamics.step(x.detach(), u.detach())
+        if not (torch.is_grad_enabled() and (x.requires_grad or u.requires_grad)):
+            return value
+        surrogate = self.gradient_model.step(x, u).to(value.dtype)
+        return value + (surrogate - surrogate.detach())
+
+    def rollout(self, x0: Tensor, actions: Tensor) -> Tensor:
+        """The true model's rollout (graph-free): states [K, H, nx]."""
+        return rollout_states(self.dynamics, x0, actions)

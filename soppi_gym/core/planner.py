@@ -50,12 +50,19 @@ class Planner:
         config: the hyperparameters (a :class:`PlannerConfig` subclass).
         dynamics: batched model, ``step(x [K, nx], u [K, nu]) -> [K, nx]``.
         cost: task cost with ``running`` and ``terminal``.
+        gradient_model: the differentiable model that gradients are taken through (SOPPI's one-step
+            gradients, the baselines' ``"autograd"`` mode); default: ``dynamics`` itself. Use it when the
+            rollout model is not differentiable (MuJoCo): a learned model, or
+            :class:`~soppi_gym.core.gradients.FiniteDifferenceDynamics` /
+            :class:`~soppi_gym.core.gradients.SurrogateGradientDynamics` around the simulator.
     """
 
     config: PlannerConfig
     config_class: type[PlannerConfig] = PlannerConfig
 
-    def __init__(self, config: PlannerConfig, dynamics: Dynamics, cost: Cost) -> None:
+    def __init__(
+        self, config: PlannerConfig, dynamics: Dynamics, cost: Cost, gradient_model: Dynamics | None = None
+    ) -> None:
         if not isinstance(config, self.config_class):
             raise ValueError(
                 f"config must be a {self.config_class.__name__} (or subclass), got {type(config).__name__}"
@@ -66,6 +73,14 @@ class Planner:
         self.config = config
         self.dynamics = dynamics
         self.cost = cost
+        self.gradient_model = dynamics if gradient_model is None else gradient_model
+        for name in ("nx", "nu"):
+            if getattr(self.gradient_model, name, None) != getattr(dynamics, name):
+                raise ValueError(
+                    f"gradient_model.{name} = {getattr(self.gradient_model, name, None)!r} must equal "
+                    f"dynamics.{name} = {getattr(dynamics, name)}"
+                )
+        self._step_generator: torch.Generator | None = None  # the generator of the step being planned
         self.nx, self.nu = dynamics.nx, dynamics.nu
         self.device = torch.device(config.device)
         self.dtype = resolve_dtype(config.dtype)
@@ -105,8 +120,19 @@ class Planner:
     def _require_differentiable(self) -> None:
         # for planners whose grad_mode="autograd" differentiates through the model
         autograd = getattr(self.config, "grad_mode", None) == "autograd"
-        if autograd and not getattr(self.dynamics, "differentiable", False):
-            raise ValueError("grad_mode='autograd' needs a differentiable model (dynamics.differentiable is False)")
+        if autograd and not getattr(self.gradient_model, "differentiable", False):
+            raise ValueError(
+                "grad_mode='autograd' needs a differentiable model (dynamics.differentiable is False); pass "
+                "gradient_model= (a learned model, or FiniteDifferenceDynamics around the simulator)"
+            )
+
+    def _noisy(self, gradient: Tensor, generator: torch.Generator | None) -> Tensor:
+        # the paper's noisy-gradient trials: N(0, gradient_noise_std²) added to a gradient, in place
+        std = getattr(self.config, "gradient_noise_std", 0.0)
+        if std > 0:
+            noise = torch.randn(gradient.shape, generator=generator, dtype=gradient.dtype, device=gradient.device)
+            gradient.add_(noise, alpha=std)
+        return gradient
 
     def _by_grad_mode(self, value: Any, score: Any, autograd: Any) -> Any:
         # a hyperparameter whose None default depends on grad_mode (the baselines' steps, iterations, optimizer)
@@ -144,8 +170,10 @@ class SamplingPlanner(Planner):
         with torch.no_grad():
             noise = sample_noise(generator, cfg.num_samples, cfg.horizon, self.sigma)
             samples = clamp_actions(nominal + noise, self.action_low, self.action_high)
+            self._step_generator = generator
             states, samples = self.rollout(x0, samples)
-            costs = rollout_costs(self.cost, states, samples)
+            self._step_generator = None
+            costs = rollout_costs(self.cost, states, samples, x0)
             weights = mppi_weights(costs, cfg.temperature)
             new_plan = weighted_update(nominal, noise, samples, weights, cfg.update)
             new_plan = clamp_actions(new_plan, self.action_low, self.action_high)

@@ -36,19 +36,25 @@ class SOPPIPlanner(SamplingPlanner):
         config: a :class:`SOPPIConfig`.
         dynamics: the model used for the rollout.
         cost: the task cost.
-        gradient: source of ``∇_v L(f(x, v), v)``; default: autograd through ``dynamics``.
+        gradient: source of ``∇_v L(f(x, v), v)``; default: autograd through ``gradient_model``.
+        gradient_model: the differentiable model of the default gradient source (default: ``dynamics``).
     """
 
     config: SOPPIConfig
     config_class = SOPPIConfig
 
     def __init__(
-        self, config: SOPPIConfig, dynamics: Dynamics, cost: Cost, gradient: GradientSource | None = None
+        self,
+        config: SOPPIConfig,
+        dynamics: Dynamics,
+        cost: Cost,
+        gradient: GradientSource | None = None,
+        gradient_model: Dynamics | None = None,
     ) -> None:
-        super().__init__(config, dynamics, cost)
+        super().__init__(config, dynamics, cost, gradient_model)
         self._refines = config.svgd_steps > 0 and config.svgd_step_size > 0
         if gradient is None and self._refines:
-            gradient = AutogradGradient(dynamics, cost, config.horizon)
+            gradient = AutogradGradient(self.gradient_model, cost, config.horizon)
         self.gradient = gradient
         self._workspace: Tensor | None = None  # the K×K kernel buffer, reused across timesteps
         self._term_sums: list[Tensor] = []  # Σ_k |driving_k|, Σ_k |repulsive_k| of each SVGD step
@@ -86,7 +92,7 @@ class SOPPIPlanner(SamplingPlanner):
         # a particle whose state blew up (inf/NaN gradient) gets no driving term, instead of spreading
         # NaN to every particle through the kernel sum
         score = torch.nan_to_num(self.gradient(x, v, t), nan=0.0, posinf=0.0, neginf=0.0)
-        score = score.mul_(-cfg.likelihood_scale)
+        score = self._noisy(score, self._step_generator).mul_(-cfg.likelihood_scale)
         bandwidth = cfg.bandwidth if cfg.bandwidth is not None else median_bandwidth(v, cfg.median_subsample)
         if self._workspace is None or self._workspace.shape[0] != v.shape[0]:
             self._workspace = torch.empty((v.shape[0], v.shape[0]), dtype=v.dtype, device=v.device)

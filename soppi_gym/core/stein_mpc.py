@@ -60,8 +60,10 @@ class SteinMPCPlanner(Planner):
     config: SteinMPCConfig
     config_class = SteinMPCConfig
 
-    def __init__(self, config: SteinMPCConfig, dynamics: Dynamics, cost: Cost) -> None:
-        super().__init__(config, dynamics, cost)
+    def __init__(
+        self, config: SteinMPCConfig, dynamics: Dynamics, cost: Cost, gradient_model: Dynamics | None = None
+    ) -> None:
+        super().__init__(config, dynamics, cost, gradient_model)
         self._require_differentiable()
         self.num_particles = config.num_particles
         self.samples_per_particle = max(1, config.num_samples // config.num_particles)
@@ -111,7 +113,7 @@ class SteinMPCPlanner(Planner):
                 if self.config.grad_mode == "score":
                     score, log_likelihood, record = self._sampled_score(x0, particles, generator)
                 else:
-                    score, log_likelihood, record = self._autograd_score(x0, particles)
+                    score, log_likelihood, record = self._autograd_score(x0, particles, generator)
                 score = score + self._prior_score(particles, centres)
                 bandwidth = self.config.bandwidth if self.config.bandwidth is not None else median_bandwidth(
                     particles.reshape(N, -1), subsample=N
@@ -121,7 +123,7 @@ class SteinMPCPlanner(Planner):
                 particles = torch.where(torch.isfinite(moved), moved, particles)
             if self.config.grad_mode == "autograd":  # rank (and report) the particles actually returned
                 final_costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, particles),
-                                                         particles))  # particles are within the bounds
+                                                         particles, x0))  # particles are within the bounds
                 log_likelihood = (final_costs - final_costs.min()).div_(-self.config.temperature)
                 record = (particles, torch.zeros_like(particles), final_costs, None)
             log_weights = log_likelihood + self._log_prior(particles, centres)
@@ -155,7 +157,7 @@ class SteinMPCPlanner(Planner):
         noise = sample_noise(generator, N * M, H, self.sigma).view(N, M, H, nu)
         samples = clamp_actions(particles[:, None] + noise, self.action_low, self.action_high)
         flat = samples.reshape(N * M, H, nu)
-        costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, flat), flat)).view(N, M)
+        costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, flat), flat, x0)).view(N, M)
         # per-particle min-shift for its softmax (a particle whose samples all overflow would give NaN
         # with a global shift); the global shift for the log-likelihood that ranks the particles
         weights = torch.softmax((costs - costs.min(1, keepdim=True).values).div_(-self.config.temperature), dim=1)
@@ -165,12 +167,12 @@ class SteinMPCPlanner(Planner):
         record = (flat, noise.reshape(N * M, H, nu), costs.reshape(-1), weights)
         return score, log_likelihood, record
 
-    def _autograd_score(self, x0: Tensor, particles: Tensor):
+    def _autograd_score(self, x0: Tensor, particles: Tensor, generator: torch.Generator):
         """``-∇_θ C(θ_i)/λ`` by autograd through the whole horizon, with a straight-through clamp."""
-        costs, grad = sequence_cost_gradient(self.dynamics, self.cost, x0, particles, self.action_low,
+        costs, grad = sequence_cost_gradient(self.gradient_model, self.cost, x0, particles, self.action_low,
                                              self.action_high)
         costs = finite_costs(costs)
-        score = grad.div_(-self.config.temperature)
+        score = self._noisy(grad, generator).div_(-self.config.temperature)
         log_likelihood = (costs - costs.min()).div_(-self.config.temperature)
         return score, log_likelihood, (particles, torch.zeros_like(particles), costs, None)
 

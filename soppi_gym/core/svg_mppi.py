@@ -49,8 +49,10 @@ class SVGMPPIPlanner(Planner):
     config: SVGMPPIConfig
     config_class = SVGMPPIConfig
 
-    def __init__(self, config: SVGMPPIConfig, dynamics: Dynamics, cost: Cost) -> None:
-        super().__init__(config, dynamics, cost)
+    def __init__(
+        self, config: SVGMPPIConfig, dynamics: Dynamics, cost: Cost, gradient_model: Dynamics | None = None
+    ) -> None:
+        super().__init__(config, dynamics, cost, gradient_model)
         self._require_differentiable()
         guide_sigma = config.guide_noise_sigma
         self.guide_sigma = self.sigma.clone() if guide_sigma is None else torch.full_like(self.sigma, guide_sigma)
@@ -99,7 +101,7 @@ class SVGMPPIPlanner(Planner):
 
             noise = sample_noise(generator, cfg.num_samples, cfg.horizon, torch.ones_like(self.sigma)).mul_(sigma)
             samples = clamp_actions(nominal + noise, self.action_low, self.action_high)
-            costs = rollout_costs(self.cost, rollout_states(self.dynamics, x0, samples), samples)
+            costs = rollout_costs(self.cost, rollout_states(self.dynamics, x0, samples), samples, x0)
             pull = (nominal - prior_mean) / sigma**2  # [H, nu]
             costs = costs + cfg.temperature * (1 - cfg.prior_weight) * torch.einsum("hu,khu->k", pull, noise)
             weights = mppi_weights(costs, cfg.temperature)
@@ -116,7 +118,7 @@ class SVGMPPIPlanner(Planner):
 
     def _sequence_cost(self, x0: Tensor, sequence: Tensor) -> Tensor:
         seq = sequence[None]
-        return rollout_costs(self.cost, rollout_states(self.dynamics, x0, seq), seq)[0]
+        return rollout_costs(self.cost, rollout_states(self.dynamics, x0, seq), seq, x0)[0]
 
     def _guide_score(self, x0: Tensor, guide: Tensor, generator: torch.Generator) -> tuple[Tensor, Tensor]:
         """The guide's score and its own cost (0-d)."""
@@ -125,12 +127,12 @@ class SVGMPPIPlanner(Planner):
             noise = sample_noise(generator, cfg.guide_samples + 1, cfg.horizon, self.guide_sigma)
             noise[0] = 0.0  # sample 0 is the guide itself: its cost picks the nominal
             samples = clamp_actions(guide + noise, self.action_low, self.action_high)
-            costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, samples), samples))
+            costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, samples), samples, x0))
             weights = mppi_weights(costs, cfg.temperature)
             return torch.tensordot(weights, noise, dims=1) / self.guide_sigma**2, costs[0]
-        costs, grad = sequence_cost_gradient(self.dynamics, self.cost, x0, guide[None], self.action_low,
+        costs, grad = sequence_cost_gradient(self.gradient_model, self.cost, x0, guide[None], self.action_low,
                                              self.action_high)
-        return grad[0].div_(-cfg.temperature), costs[0]
+        return self._noisy(grad[0], generator).div_(-cfg.temperature), costs[0]
 
     def _fitted_sigma(self, path: Tensor, path_costs: Tensor) -> Tensor:
         """Cost-weighted std of the guide's iterates per timestep, clamped to ``sigma_range`` × σ."""

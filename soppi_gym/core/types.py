@@ -75,6 +75,12 @@ class Cost(Protocol):
     ``running`` must broadcast over leading dimensions, so a planner can evaluate a whole trajectory
     ``x_next`` [K, T, nx], ``u`` [K, T, nu] -> [K, T] in one call, or one step [K, nx], [K, nu] -> [K].
     ``t`` is the index within the horizon of the first step given (0 for a whole trajectory).
+
+    A cost whose running term also depends on the state *before* the step (a transition cost
+    ``L(x_t, x_{t+1}, u_t)``, e.g. forward progress ``(x_{t+1} − x_t) / dt`` as in Gymnasium's MuJoCo
+    rewards) sets the attribute ``uses_previous_state = True``; planners then call
+    ``running(x_next, u, t, previous=x)`` with ``previous`` shaped like ``x_next``. Use
+    :func:`soppi_gym.core.rollout.running_cost` to call a cost either way.
     """
 
     def running(self, x_next: Tensor, u: Tensor, t: int = 0) -> Tensor:
@@ -220,6 +226,9 @@ class SOPPIConfig(MPPIConfig):
     median_subsample: int = 128
     """Pairwise distances of this many particles give the median heuristic (exact when >= K); a full
     K² median at every timestep would cost more than the kernel itself."""
+    gradient_noise_std: float = 0.0
+    """Standard deviation of Gaussian noise added to every cost gradient the planner computes (the
+    paper's noisy-gradient trials), drawn from the plan's own generator. 0: exact gradients."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -230,6 +239,7 @@ class SOPPIConfig(MPPIConfig):
         if self.bandwidth is not None:
             _check_number("bandwidth", self.bandwidth, positive=True)
         _check_positive_int("median_subsample", self.median_subsample)
+        _check_number("gradient_noise_std", self.gradient_noise_std, positive=False)
 
 
 @dataclass(frozen=True)
@@ -255,6 +265,11 @@ class SteinMPCConfig(PlannerConfig):
     """h of the RBF kernel over whole sequences. None: ``median_{i<j} ‖θ_i − θ_j‖² / log(N + 1)``."""
     grad_mode: GradMode = "score"
     """``"score"``: sampled score (the original); ``"autograd"``: cost gradient through the dynamics."""
+    gradient_noise_std: float = 0.0
+    """Standard deviation of Gaussian noise added to every cost gradient the planner computes (the
+    paper's noisy-gradient trials), drawn from the plan's own generator. 0: exact gradients.
+    Needs ``grad_mode="autograd"``
+    (score modes compute no gradient)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -273,6 +288,12 @@ class SteinMPCConfig(PlannerConfig):
         _check_optimizer(self.optimizer)
         if self.grad_mode not in ("score", "autograd"):
             raise ValueError(f"grad_mode must be 'score' or 'autograd', got {self.grad_mode!r}")
+        _check_number("gradient_noise_std", self.gradient_noise_std, positive=False)
+        if self.gradient_noise_std > 0 and self.grad_mode != "autograd":
+            raise ValueError(
+                f"gradient_noise_std={self.gradient_noise_std!r} needs grad_mode='autograd' (the score mode "
+                "computes no cost gradient to add noise to)"
+            )
         if self.num_samples < self.num_particles and self.grad_mode == "score":
             raise ValueError(
                 f"num_samples must be >= num_particles in 'score' mode (each particle needs samples), "
@@ -306,6 +327,11 @@ class SVGMPPIConfig(MPPIConfig):
     """α of the prior term ``λ (1 − α) Σ_t (U_t − μ_t) ε_t / σ_t²`` pulling the MPPI step toward the nominal."""
     grad_mode: GradMode = "score"
     """``"score"``: the guide's gradient from samples (the original); ``"autograd"``: through the dynamics."""
+    gradient_noise_std: float = 0.0
+    """Standard deviation of Gaussian noise added to every cost gradient the planner computes (the
+    paper's noisy-gradient trials), drawn from the plan's own generator. 0: exact gradients.
+    Needs ``grad_mode="autograd"``
+    (score modes compute no gradient)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -329,6 +355,12 @@ class SVGMPPIConfig(MPPIConfig):
             raise ValueError(f"prior_weight must be in [0, 1], got {self.prior_weight!r}")
         if self.grad_mode not in ("score", "autograd"):
             raise ValueError(f"grad_mode must be 'score' or 'autograd', got {self.grad_mode!r}")
+        _check_number("gradient_noise_std", self.gradient_noise_std, positive=False)
+        if self.gradient_noise_std > 0 and self.grad_mode != "autograd":
+            raise ValueError(
+                f"gradient_noise_std={self.gradient_noise_std!r} needs grad_mode='autograd' (the score mode "
+                "computes no cost gradient to add noise to)"
+            )
 
 
 @dataclass

@@ -1,7 +1,8 @@
 """What an agent needs from an env to plan: a dynamics model, a cost and how to read the state.
 
 One mechanism: an env whose ``unwrapped`` object has a ``planning_task()`` method provides it (our own
-envs do). A user can always pass ``model=`` and ``cost=`` to any agent instead.
+envs do); any other MuJoCo env gets simulator rollouts, its simulator state and a shipped cost
+(:mod:`soppi_gym.envs.mujoco_tasks`). A user can always pass ``model=`` and ``cost=`` to any agent instead.
 """
 
 from __future__ import annotations
@@ -31,12 +32,16 @@ class PlanningTask:
         state_from_observation: maps one observation to the model's state ``x0`` [nx]; identity by
             default (the observation is the state).
         hyperparameters: planner defaults tuned for this task, overridden by the agent's keywords.
+        state_from_env: when set, reads the true state ``x0`` [nx] of env ``index`` (of a vec env; 0 for a
+            single env) from the simulator instead of the observation (MuJoCo envs, whose observations
+            drop coordinates), and prepares the dynamics to roll out from it.
     """
 
     dynamics: Dynamics
     cost: Cost
     state_from_observation: Callable[[np.ndarray], np.ndarray] = _identity
     hyperparameters: Mapping[str, Any] = field(default_factory=dict)
+    state_from_env: Callable[[int], np.ndarray] | None = None
 
 
 @runtime_checkable
@@ -48,13 +53,22 @@ class PlanningTaskProvider(Protocol):
         ...
 
 
-def get_planning_task(env: Any) -> PlanningTask:
-    """The :class:`PlanningTask` of ``env`` (looked up on ``env.unwrapped``, or on the first env of a
-    Stable-Baselines3 VecEnv).
+def get_planning_task(env: Any, cost: Cost | None = None, nthread: int | None = None) -> PlanningTask:
+    """The :class:`PlanningTask` of ``env``: ``env.unwrapped.planning_task()`` (or the first env's, for a
+    Stable-Baselines3 VecEnv), else, for a MuJoCo env, simulator rollouts with ``cost`` or the shipped one.
+
+    Args:
+        env: a Gymnasium env or a Stable-Baselines3 VecEnv.
+        cost: for MuJoCo envs, the cost to plan with (default: the shipped cost of the env).
+        nthread: for MuJoCo envs, the rollout threads (default: the CPU cores available).
 
     Raises:
-        ValueError: when the env does not provide one (then pass ``model=`` and ``cost=`` to the agent).
+        TypeError: when the env provides no planning task and is not a MuJoCo env (then pass
+            ``model=`` and ``cost=`` to the agent).
     """
+    from soppi_gym.envs.mujoco_tasks import mujoco_planning_task
+    from soppi_gym.envs.wrappers import is_mujoco_env
+
     if hasattr(env, "env_method") and hasattr(env, "num_envs"):  # a Stable-Baselines3 VecEnv
         try:
             return env.env_method("planning_task", indices=[0])[0]
@@ -64,7 +78,10 @@ def get_planning_task(env: Any) -> PlanningTask:
         base = getattr(env, "unwrapped", env)
     if isinstance(base, PlanningTaskProvider):
         return base.planning_task()
-    raise ValueError(
-        f"env {type(base).__name__} provides no planning task (no planning_task() method on env.unwrapped); "
-        "pass model= and cost= to the agent"
+    if is_mujoco_env(env):
+        return mujoco_planning_task(env, cost=cost, nthread=nthread)
+    raise TypeError(
+        f"env {type(base).__name__} provides no planning task: it has no planning_task() method on "
+        "env.unwrapped and is not a MuJoCo env (env.unwrapped.model / .data). Pass model= (a batched "
+        "dynamics with step(x [K, nx], u [K, nu]) -> [K, nx]) and cost= to the agent"
     )

@@ -16,3 +16,4 @@ svgd_step_size: null    # ε
 likelihood_scale: null  # α of the driving term
 bandwidth: null         # RBF bandwidth (null: median heuristic)
 median_subsample: null  # particles the median heuristic looks at
+gradient_noise_std: null  # std of Gaussian noise added to every gradient (the paper's noisy trials)

@@ -11,6 +11,7 @@ device: cpu
 dtype: float32
 seed: ${seed}
 grad_mode: null         # "score" (sampled, the original) or "autograd" (through the dynamics)
+gradient_noise_std: null  # std of Gaussian noise added to the gradients (grad_mode=autograd only)
 num_particles: null     # N
 iterations: null        # L per control step (null: 1 score / 100 autograd)
 step_size: null         # ε (null: N σ² score / 0.05 autograd)

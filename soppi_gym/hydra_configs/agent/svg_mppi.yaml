@@ -12,6 +12,7 @@ dtype: float32
 seed: ${seed}
 update: null
 grad_mode: null         # "score" (sampled, the original) or "autograd" (through the dynamics)
+gradient_noise_std: null  # std of Gaussian noise added to the gradients (grad_mode=autograd only)
 guide_samples: null     # samples per guide iteration (score mode)
 guide_iterations: null  # L (null: 10 score / 100 autograd)
 guide_step_size: null   # η (null: σ²/2 score / 0.05 autograd)

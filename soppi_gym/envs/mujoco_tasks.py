@@ -1,0 +1,104 @@
+"""Planning tasks for Gymnasium MuJoCo envs: simulator rollouts, a shipped cost, the simulator's state.
+
+Any env whose ``unwrapped`` holds a MuJoCo model and data is plannable: the agent rolls out on
+:class:`~soppi_gym.models.mujoco_rollout.MujocoDynamics` and reads ``x0 = [qpos, qvel, act]`` from the
+env's simulator (the observation of most MuJoCo envs drops ``rootx`` and clips velocities). The cost comes
+from the agent's ``cost=`` or, for the envs in :data:`MUJOCO_COSTS`, is built from the env's own
+reward parameters (so ``gym.make("Hopper-v5", healthy_z_range=...)`` gets a matching cost).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from soppi_gym.core.types import Cost
+from soppi_gym.costs.mujoco import InvertedPendulumCost, LocomotionCost
+from soppi_gym.envs.task import PlanningTask
+from soppi_gym.envs.wrappers import MujocoSimulator
+from soppi_gym.models.mujoco_rollout import MujocoDynamics
+
+__all__ = ["MUJOCO_COSTS", "MUJOCO_HYPERPARAMETERS", "env_name", "mujoco_planning_task"]
+
+
+def env_name(env: Any) -> str | None:
+    """The env's registered name without its version (``"Hopper"`` for ``Hopper-v5``), or None."""
+    spec = getattr(env, "spec", None) or getattr(getattr(env, "unwrapped", None), "spec", None)
+    if spec is None and hasattr(env, "envs"):  # a DummyVecEnv
+        spec = getattr(env.envs[0], "spec", None)
+    if spec is None:
+        return None
+    return spec.id.split("/")[-1].rsplit("-v", 1)[0]
+
+
+def _inverted_pendulum_cost(env: Any) -> Cost:
+    return InvertedPendulumCost()
+
+
+def _locomotion_cost(env: Any) -> Cost:
+    base = env.unwrapped
+    state_range = getattr(base, "_healthy_state_range", None)
+    return LocomotionCost(
+        dt=float(base.dt),
+        nq=int(base.model.nq),
+        forward_reward_weight=float(getattr(base, "_forward_reward_weight", 1.0)),
+        ctrl_cost_weight=float(getattr(base, "_ctrl_cost_weight", 1e-3)),
+        healthy_reward=float(getattr(base, "_healthy_reward", 1.0)),
+        healthy_z_range=tuple(getattr(base, "_healthy_z_range", (0.8, 2.0))),
+        healthy_angle_range=tuple(getattr(base, "_healthy_angle_range", (-1.0, 1.0))),
+        healthy_state_range=None if state_range is None else tuple(state_range),
+    )
+
+
+MUJOCO_COSTS: dict[str, Callable[[Any], Cost]] = {
+    "InvertedPendulum": _inverted_pendulum_cost,
+    "Hopper": _locomotion_cost,
+    "Walker2d": _locomotion_cost,
+}
+"""Cost factories by env name (``env -> Cost``), reading the env's reward parameters."""
+
+MUJOCO_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
+    "InvertedPendulum": {"num_samples": 256, "horizon": 30, "noise_sigma": 1.0, "temperature": 1.0},
+    "Hopper": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0},
+    "Walker2d": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0},
+}
+"""Planner defaults by env name (the agent's keywords override them)."""
+
+
+def mujoco_planning_task(env: Any, cost: Cost | None = None, nthread: int | None = None) -> PlanningTask:
+    """The :class:`PlanningTask` of a Gymnasium MuJoCo env (or a DummyVecEnv of them).
+
+    Args:
+        env: the env; its simulator is found through ``env.unwrapped``.
+        cost: the task cost; default: the shipped cost for the env (see :data:`MUJOCO_COSTS`).
+        nthread: rollout threads (default: the CPU cores available).
+
+    Raises:
+        TypeError: when ``env`` is not a MuJoCo env.
+        ValueError: when no cost is given and none is shipped for the env.
+    """
+    envs = list(env.envs) if hasattr(env, "envs") and hasattr(env, "num_envs") else [env]
+    simulators = [MujocoSimulator(e) for e in envs]
+    name = env_name(envs[0])
+    if cost is None:
+        if name not in MUJOCO_COSTS:
+            raise ValueError(
+                f"no cost is shipped for the MuJoCo env {name!r} (shipped: {sorted(MUJOCO_COSTS)}); pass cost= "
+                "(a Cost, or a function cost(x_next [K, nx], u [K, nu]) -> [K] with x = [qpos, qvel, act])"
+            )
+        cost = MUJOCO_COSTS[name](envs[0])
+    dynamics = MujocoDynamics(simulators[0].model, simulators[0].frame_skip, nthread)
+
+    def state_from_env(index: int) -> np.ndarray:
+        simulator = simulators[index]
+        dynamics.set_root(*simulator.physics_state())
+        return simulator.planning_state()
+
+    return PlanningTask(
+        dynamics=dynamics,
+        cost=cost,
+        hyperparameters=dict(MUJOCO_HYPERPARAMETERS.get(name, {})),
+        state_from_env=state_from_env,
+    )

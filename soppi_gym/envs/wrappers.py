@@ -1,0 +1,174 @@
+"""Cloneable simulator state for Gymnasium MuJoCo envs, found through ``env.unwrapped``.
+
+:class:`MujocoSimulator` reads and restores the exact simulator state of any env whose ``unwrapped``
+object holds a ``mujoco.MjModel`` as ``model`` and its ``mujoco.MjData`` as ``data`` (every Gymnasium
+``MujocoEnv``, and ours). :func:`make_plannable` is the same as a Gymnasium wrapper, with batched
+rollouts from the current state.
+
+``get_state``/``set_state`` use ``mjSTATE_INTEGRATION`` (time, qpos, qvel, act, warm start, ctrl,
+applied forces, ...): a step after a restore equals, bit for bit, the step without the detour. Restoring
+touches the physics only: the env's random generator and the counters of wrappers such as ``TimeLimit``
+stay as they are. Planning never uses the env's ``MjData`` at all (rollouts run on their own).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from soppi_gym.models.mujoco_rollout import FULLPHYSICS, MujocoRollout, state_size
+
+__all__ = ["CloneableState", "MujocoSimulator", "PlannableEnv", "is_mujoco_env", "make_plannable"]
+
+INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
+
+@runtime_checkable
+class CloneableState(Protocol):
+    """A simulator whose complete state can be read and restored."""
+
+    def get_state(self) -> np.ndarray:
+        """A copy of the simulator's state."""
+        ...
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state returned by :meth:`get_state`."""
+        ...
+
+
+def _base(env: Any) -> Any:
+    if hasattr(env, "env_method") and hasattr(env, "num_envs"):  # a Stable-Baselines3 VecEnv
+        envs = getattr(env, "envs", None)
+        if envs is None:
+            raise TypeError(
+                f"{type(env).__name__} keeps its envs in other processes; planning needs their simulators "
+                "in this process (use DummyVecEnv)"
+            )
+        env = envs[0]
+    return getattr(env, "unwrapped", env)
+
+
+def is_mujoco_env(env: Any) -> bool:
+    """Whether ``env.unwrapped`` (or a DummyVecEnv's first env) holds a MuJoCo model and data."""
+    try:
+        base = _base(env)
+    except TypeError:
+        return False
+    return isinstance(getattr(base, "model", None), mujoco.MjModel) and isinstance(
+        getattr(base, "data", None), mujoco.MjData
+    )
+
+
+class MujocoSimulator:
+    """The MuJoCo simulator inside a Gymnasium env: exact state read/restore and the planning state.
+
+    Args:
+        env: a Gymnasium MuJoCo env (wrapped or not; ``env.unwrapped.model``/``.data`` are used), or a
+            Stable-Baselines3 ``DummyVecEnv`` of them (its first env).
+
+    Raises:
+        TypeError: when the env has no MuJoCo model and data.
+    """
+
+    def __init__(self, env: Any) -> None:
+        if not is_mujoco_env(env):
+            raise TypeError(
+                f"{type(getattr(env, 'unwrapped', env)).__name__} is not a MuJoCo env: env.unwrapped needs a "
+                "mujoco.MjModel as .model and its mujoco.MjData as .data"
+            )
+        self.env = _base(env)
+        self.model: mujoco.MjModel = self.env.model
+        self.frame_skip = int(getattr(self.env, "frame_skip", 1))
+        self.nq, self.nv, self.na, self.nu = self.model.nq, self.model.nv, self.model.na, self.model.nu
+        self.nx = state_size(self.model)
+        self._size = int(mujoco.mj_stateSize(self.model, INTEGRATION))
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The env's current ``MjData`` (looked up each time: ``reset`` may replace it)."""
+        return self.env.data
+
+    @property
+    def dt(self) -> float:
+        """Seconds per env step: ``timestep * frame_skip``."""
+        return float(self.model.opt.timestep) * self.frame_skip
+
+    def get_state(self) -> np.ndarray:
+        """A copy of the complete integration state (``mjSTATE_INTEGRATION``)."""
+        state = np.empty(self._size)
+        mujoco.mj_getState(self.model, self.data, state, INTEGRATION)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state from :meth:`get_state`, then ``mj_forward`` so derived quantities (positions,
+        contacts, sensors, renders) match it. The env's RNG and wrapper counters are not touched."""
+        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        if state.shape[0] != self._size:
+            raise ValueError(
+                f"state must have {self._size} values (mjSTATE_INTEGRATION of this model), got {state.shape[0]}"
+            )
+        mujoco.mj_setState(self.model, self.data, state, INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)
+
+    def physics_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(full-physics state [nstate], qacc_warmstart [nv])``: what a bit-exact rollout starts from."""
+        state = np.empty(int(mujoco.mj_stateSize(self.model, FULLPHYSICS)))
+        mujoco.mj_getState(self.model, self.data, state, FULLPHYSICS)
+        return state, self.data.qacc_warmstart.copy()
+
+    def planning_state(self) -> np.ndarray:
+        """The planning state ``x = [qpos, qvel, act]`` [nx] (a copy)."""
+        data = self.data
+        return np.concatenate((data.qpos, data.qvel, data.act))
+
+
+class PlannableEnv(gym.Wrapper):
+    """A Gymnasium MuJoCo env with cloneable state and batched rollouts from its current state.
+
+    ``get_state``/``set_state`` as :class:`MujocoSimulator`; ``rollout(actions [K, H, nu])`` gives the
+    planning states ``[K, H + 1, nx]`` (the current state first) without changing the env.
+
+    Args:
+        env: a Gymnasium MuJoCo env.
+        nthread: rollout threads (default: the CPU cores available).
+    """
+
+    def __init__(self, env: gym.Env, nthread: int | None = None) -> None:
+        super().__init__(env)
+        self.simulator = MujocoSimulator(env)
+        self._rollout = MujocoRollout(self.simulator.model, self.simulator.frame_skip, nthread)
+
+    def get_state(self) -> np.ndarray:
+        """See :meth:`MujocoSimulator.get_state`."""
+        return self.simulator.get_state()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """See :meth:`MujocoSimulator.set_state`."""
+        self.simulator.set_state(state)
+
+    def planning_state(self) -> np.ndarray:
+        """See :meth:`MujocoSimulator.planning_state`."""
+        return self.simulator.planning_state()
+
+    def rollout(self, actions: np.ndarray) -> np.ndarray:
+        """States ``[K, H + 1, nx]`` of K action sequences ``[K, H, nu]`` from the current state, exactly as
+        ``env.step`` would reach them (the env itself is not changed)."""
+        physics, warmstart = self.simulator.physics_state()
+        return self._rollout.rollout(physics, actions, warmstart)
+
+    def close(self) -> None:
+        """Stop the rollout threads and close the env."""
+        self._rollout.close()
+        super().close()
+
+
+def make_plannable(env: gym.Env, nthread: int | None = None) -> PlannableEnv:
+    """Wrap a Gymnasium MuJoCo env as a :class:`PlannableEnv` (cloneable state, batched rollouts).
+
+    Raises:
+        TypeError: when ``env`` is not a MuJoCo env.
+    """
+    return PlannableEnv(env, nthread)

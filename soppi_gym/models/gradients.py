@@ -1,0 +1,80 @@
+"""Choosing where a planner's gradients come from: ``gradients="autograd" | "finite_difference" |
+"learned"`` (or a model object), turned into the differentiable ``gradient_model`` the planners take.
+
+States and costs always come from the rollout model; the gradient model only supplies derivatives:
+autograd through the model itself (analytic models), finite differences of the model's own steps
+(:class:`~soppi_gym.core.gradients.FiniteDifferenceDynamics`, for simulators such as MuJoCo, RK4
+included), or a learned one-step model (:class:`~soppi_gym.models.learned.RecurrentDynamicsModel`)
+whose derivatives ride on the simulator's values
+(:class:`~soppi_gym.core.gradients.SurrogateGradientDynamics`). Gaussian noise on the gradients is a
+planner setting (``gradient_noise_std``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from soppi_gym.core.gradients import FiniteDifferenceDynamics, SurrogateGradientDynamics
+from soppi_gym.core.types import Dynamics, PlannerConfig
+
+__all__ = ["GRADIENT_SOURCES", "resolve_gradient_model"]
+
+GRADIENT_SOURCES = ("autograd", "finite_difference", "learned")
+"""The names ``gradients=`` accepts."""
+
+
+def _env_id(env: Any) -> str | None:
+    spec = getattr(env, "spec", None) or getattr(getattr(env, "unwrapped", None), "spec", None)
+    return None if spec is None else spec.id
+
+
+def resolve_gradient_model(
+    gradients: str | Dynamics | None,
+    model: Dynamics,
+    config: PlannerConfig,
+    env: Any = None,
+    weights: str | Path | None = None,
+    finite_difference_eps: float = 1e-4,
+) -> Dynamics:
+    """The differentiable model a planner takes its gradients through.
+
+    Args:
+        gradients: ``"autograd"``, ``"finite_difference"``, ``"learned"``, a differentiable model, or None
+            (autograd when ``model`` is differentiable, finite differences otherwise).
+        model: the rollout model.
+        config: the planner's config (its action bounds keep the finite differences inside the box).
+        env: the env, whose id a learned model's file must match.
+        weights: the learned model's weights file (``gradients="learned"``).
+        finite_difference_eps: the perturbation of the finite differences.
+
+    Raises:
+        ValueError: for an unknown name, ``"autograd"`` on a model that is not differentiable, or
+            ``"learned"`` without a weights file.
+    """
+    if gradients is None:
+        gradients = "autograd" if getattr(model, "differentiable", False) else "finite_difference"
+    if not isinstance(gradients, str):
+        if not getattr(gradients, "differentiable", False):
+            raise ValueError("gradients= must be one of "
+                             f"{GRADIENT_SOURCES} or a differentiable model (its .differentiable is False)")
+        return gradients if gradients is model else SurrogateGradientDynamics(model, gradients)
+    if gradients == "autograd":
+        if not getattr(model, "differentiable", False):
+            raise ValueError(
+                f"gradients='autograd' needs a differentiable model, and {type(model).__name__} is not; use "
+                "gradients='finite_difference' or gradients='learned' (with gradient_weights=)"
+            )
+        return model
+    if gradients == "finite_difference":
+        return FiniteDifferenceDynamics(model, finite_difference_eps, config.action_low, config.action_high)
+    if gradients == "learned":
+        from soppi_gym.models.learned import RecurrentDynamicsModel
+
+        if weights is None:
+            raise ValueError(
+                "gradients='learned' needs gradient_weights= (a file from python -m soppi_gym.train_dynamics env=...)"
+            )
+        learned = RecurrentDynamicsModel.load(weights, nx=model.nx, nu=model.nu, env_id=_env_id(env))
+        return SurrogateGradientDynamics(model, learned)
+    raise ValueError(f"gradients must be one of {GRADIENT_SOURCES} or a differentiable model, got {gradients!r}")

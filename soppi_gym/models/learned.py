@@ -1,0 +1,334 @@
+"""A recurrent one-step dynamics model learned from simulator data (the paper's "recurrent neural
+network" that provides gradients where the simulator is not differentiable).
+
+:class:`RecurrentDynamicsModel` is a GRU (or LSTM) over a short history of ``(x, u)`` pairs that predicts
+the change of the state over the last step, ``x_{t+1} = x_t + Δ(history)``, with inputs and outputs
+normalised by the training data's statistics (stored with the weights). It is trained on windows of 1 to
+``history`` pairs, so it also predicts from the current pair alone, which is how the planners call it
+(``step(x, u)``: the MuJoCo state ``[qpos, qvel]`` is Markov, the history only helps the fit).
+
+:func:`collect_transitions` records episodes from a simulator, :func:`train_model` fits the model and
+reports the held-out one-step error against the zero-change baseline ``x_{t+1} = x_t``, and
+:meth:`RecurrentDynamicsModel.save` / :meth:`~RecurrentDynamicsModel.load` write a small file that loads
+with ``torch.load(weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+__all__ = [
+    "RecurrentDynamicsModel",
+    "Transitions",
+    "WeightsError",
+    "collect_transitions",
+    "one_step_errors",
+    "split_episodes",
+    "train_model",
+]
+
+_FORMAT = "soppi_gym.recurrent_dynamics/1"
+
+
+class WeightsError(ValueError):
+    """A weights file that is missing, corrupt, or made for another env or model shape."""
+
+
+@dataclass
+class Transitions:
+    """Recorded episodes: ``states[i]`` [T_i + 1, nx] and ``actions[i]`` [T_i, nu]."""
+
+    states: list[np.ndarray]
+    actions: list[np.ndarray]
+
+    @property
+    def num_steps(self) -> int:
+        """The number of recorded transitions."""
+        return sum(len(a) for a in self.actions)
+
+
+class RecurrentDynamicsModel(nn.Module):
+    """``x_{t+1} = x_t + Δ``, Δ from a GRU/LSTM over the last ``L ≤ history`` normalised ``(x, u)`` pairs.
+
+    Args:
+        nx, nu: state and action sizes.
+        hidden_size: width of the recurrent layer(s) and the output layer.
+        num_layers: recurrent layers.
+        history: the longest history the model is trained on.
+        cell: ``"gru"`` or ``"lstm"``.
+        env_id: the env the model was trained on (checked when loading).
+    """
+
+    differentiable = True
+
+    def __init__(
+        self,
+        nx: int,
+        nu: int,
+        hidden_size: int = 128,
+        num_layers: int = 1,
+        history: int = 4,
+        cell: str = "gru",
+        env_id: str | None = None,
+    ) -> None:
+        super().__init__()
+        for name, value in (("nx", nx), ("nu", nu), ("hidden_size", hidden_size), ("num_layers", num_layers),
+                            ("history", history)):
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if cell not in ("gru", "lstm"):
+            raise ValueError(f"cell must be 'gru' or 'lstm', got {cell!r}")
+        self.nx, self.nu = nx, nu
+        self.hidden_size, self.num_layers, self.history, self.cell = hidden_size, num_layers, history, cell
+        self.env_id = env_id
+        recurrent = nn.GRU if cell == "gru" else nn.LSTM
+        self.recurrent = recurrent(nx + nu, hidden_size, num_layers=num_layers, batch_first=True)
+        self.head = nn.Sequential(nn.Linear(hidden_size, hidden_size), nn.Tanh(), nn.Linear(hidden_size, nx))
+        for name, size in (("x_mean", nx), ("x_std", nx), ("u_mean", nu), ("u_std", nu), ("dx_mean", nx),
+                           ("dx_std", nx)):
+            self.register_buffer(name, torch.zeros(size) if name.endswith("mean") else torch.ones(size))
+
+    # -- the model -----------------------------------------------------------------------------------
+    def set_normalisation(self, transitions: Transitions) -> None:
+        """Input and output statistics from ``transitions`` (std floored at 1e-6)."""
+        x = np.concatenate([s[:-1] for s in transitions.states])
+        dx = np.concatenate([np.diff(s, axis=0) for s in transitions.states])
+        u = np.concatenate(transitions.actions)
+        for name, values in (("x", x), ("u", u), ("dx", dx)):
+            getattr(self, f"{name}_mean").copy_(torch.from_numpy(values.mean(0)))
+            getattr(self, f"{name}_std").copy_(torch.from_numpy(np.maximum(values.std(0), 1e-6)))
+
+    def forward(self, states: Tensor, actions: Tensor) -> Tensor:
+        """The next state after a history: ``states`` [N, L, nx], ``actions`` [N, L, nu] -> [N, nx]."""
+        dtype = self.x_mean.dtype
+        xs, us = states.to(dtype), actions.to(dtype)
+        inputs = torch.cat(((xs - self.x_mean) / self.x_std, (us - self.u_mean) / self.u_std), dim=-1)
+        output, _ = self.recurrent(inputs)
+        delta = self.head(output[:, -1]) * self.dx_std + self.dx_mean
+        return (xs[:, -1] + delta).to(states.dtype)
+
+    def step(self, x: Tensor, u: Tensor) -> Tensor:
+        """One step from the current pair alone (the Dynamics contract): [K, nx], [K, nu] -> [K, nx]."""
+        return self.forward(x.unsqueeze(1), u.unsqueeze(1))
+
+    # -- files ---------------------------------------------------------------------------------------
+    def metadata(self) -> dict[str, Any]:
+        """What :meth:`load` checks: format, shapes, architecture, env."""
+        return {"format": _FORMAT, "nx": self.nx, "nu": self.nu, "hidden_size": self.hidden_size,
+                "num_layers": self.num_layers, "history": self.history, "cell": self.cell, "env_id": self.env_id}
+
+    def save(self, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
+        """Write the weights and metadata (atomically) to ``path``; ``extra`` (plain numbers and strings,
+        e.g. the held-out errors) is stored too."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        payload = {"metadata": self.metadata(), "extra": dict(extra or {}),
+                   "state_dict": {k: v.detach().cpu().float() for k, v in self.state_dict().items()}}
+        temporary = path.with_name(path.name + ".tmp")
+        torch.save(payload, temporary)
+        temporary.replace(path)
+        return path
+
+    @classmethod
+    def load(
+        cls, path: str | Path, nx: int | None = None, nu: int | None = None, env_id: str | None = None
+    ) -> RecurrentDynamicsModel:
+        """Load a file written by :meth:`save` (``torch.load(weights_only=True)``), in eval mode.
+
+        Args:
+            path: the weights file.
+            nx, nu, env_id: when given, the file must match them.
+
+        Raises:
+            WeightsError: naming the file and what is wrong (missing, corrupt, another format, a
+                mismatched env or shape).
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise WeightsError(f"weights file {path} does not exist (train one: python -m soppi_gym.train_dynamics)")
+        try:
+            payload = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as error:
+            raise WeightsError(f"weights file {path} is corrupt or not a torch file: {error}") from error
+        meta = payload.get("metadata") if isinstance(payload, dict) else None
+        if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+            raise WeightsError(f"weights file {path} is not a {_FORMAT} file (metadata: {meta!r})")
+        for name, expected in (("nx", nx), ("nu", nu), ("env_id", env_id)):
+            if expected is not None and meta.get(name) is not None and meta[name] != expected:
+                raise WeightsError(
+                    f"weights file {path} was trained for {name}={meta[name]!r}, but this task has {name}={expected!r}"
+                )
+        model = cls(meta["nx"], meta["nu"], meta["hidden_size"], meta["num_layers"], meta["history"], meta["cell"],
+                    meta.get("env_id"))
+        try:
+            model.load_state_dict(payload["state_dict"])
+        except (KeyError, RuntimeError) as error:
+            raise WeightsError(f"weights file {path} does not fit its own metadata: {error}") from error
+        model.extra = payload.get("extra", {})
+        return model.eval()
+
+
+# -- data ------------------------------------------------------------------------------------------------
+def collect_transitions(
+    env: Any,
+    num_steps: int,
+    policy: Callable[[np.ndarray, np.random.Generator], np.ndarray] | None = None,
+    seed: int = 0,
+    action_smoothing: float = 0.8,
+    progress: bool = False,
+) -> Transitions:
+    """Record ``num_steps`` transitions of the simulator state ``x = [qpos, qvel, act]``.
+
+    Args:
+        env: a Gymnasium MuJoCo env (its state is read through ``env.unwrapped``).
+        num_steps: transitions to record (episodes restart when they end).
+        policy: ``policy(observation, rng) -> action``; None: random actions, uniform in the action
+            space and smoothed as ``a_t = s a_{t-1} + sqrt(1 - s²) ξ`` with ``s = action_smoothing``
+            (smooth actions reach more of the states a controller visits than white noise).
+        seed: seeds the env resets and the random actions.
+        action_smoothing: s in [0, 1) for the random policy.
+        progress: show a progress bar.
+    """
+    from tqdm import tqdm
+
+    from soppi_gym.envs.wrappers import MujocoSimulator
+
+    if not isinstance(num_steps, int) or num_steps < 1:
+        raise ValueError(f"num_steps must be a positive integer, got {num_steps!r}")
+    if not 0 <= action_smoothing < 1:
+        raise ValueError(f"action_smoothing must be in [0, 1), got {action_smoothing!r}")
+    simulator = MujocoSimulator(env)
+    rng = np.random.default_rng(seed)
+    low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
+    centre, half = (high + low) / 2, (high - low) / 2
+    states, actions = [], []
+    bar = tqdm(total=num_steps, disable=not progress, desc="collect", unit="step")
+    episode = 0
+    while sum(len(a) for a in actions) < num_steps:
+        observation, _ = env.reset(seed=seed + episode)
+        episode += 1
+        xs, us = [simulator.planning_state()], []
+        noise = rng.uniform(-1, 1, size=low.shape)
+        done = False
+        while not done and sum(len(a) for a in actions) + len(us) < num_steps:
+            if policy is None:
+                noise = action_smoothing * noise + math.sqrt(1 - action_smoothing**2) * rng.uniform(-1, 1, low.shape)
+                action = np.clip(centre + half * noise, low, high)
+            else:
+                action = np.asarray(policy(observation, rng), dtype=np.float64)
+            action = action.astype(env.action_space.dtype)
+            observation, _, terminated, truncated, _ = env.step(action)
+            us.append(np.asarray(action, dtype=np.float64))
+            xs.append(simulator.planning_state())
+            bar.update(1)
+            done = terminated or truncated
+        if us:
+            states.append(np.asarray(xs))
+            actions.append(np.asarray(us))
+    bar.close()
+    return Transitions(states, actions)
+
+
+def _windows(transitions: Transitions, length: int) -> tuple[Tensor, Tensor, Tensor]:
+    """All windows of ``length`` pairs: states [N, L, nx], actions [N, L, nu], next states [N, nx]."""
+    xs, us, ys = [], [], []
+    for s, a in zip(transitions.states, transitions.actions, strict=True):
+        T = len(a)
+        if length > T:
+            continue
+        index = np.arange(length)[None] + np.arange(T - length + 1)[:, None]  # [N, L]
+        xs.append(s[index])
+        us.append(a[index])
+        ys.append(s[index[:, -1] + 1])
+    if not xs:
+        raise ValueError(f"no episode has {length} transitions")
+    return (torch.from_numpy(np.concatenate(xs)), torch.from_numpy(np.concatenate(us)),
+            torch.from_numpy(np.concatenate(ys)))
+
+
+def one_step_errors(model: RecurrentDynamicsModel, transitions: Transitions) -> dict[str, float]:
+    """Held-out one-step errors: the model's and the zero-change baseline's (``x_{t+1} = x_t``) mean
+    squared error, both in units of the data's per-dimension std of Δx (so every state dim counts alike),
+    with the model's prediction from the current pair alone (as the planners use it)."""
+    x, u, y = _windows(transitions, 1)
+    with torch.no_grad():
+        predicted = model(x.float(), u.float()).double()
+    scale = model.dx_std.double()
+    return {
+        "model_mse": float((((predicted - y) / scale) ** 2).mean()),
+        "zero_change_mse": float((((x[:, -1] - y) / scale) ** 2).mean()),
+        "num_transitions": int(y.shape[0]),
+    }
+
+
+def train_model(
+    model: RecurrentDynamicsModel,
+    train: Transitions,
+    epochs: int = 30,
+    batch_size: int = 256,
+    learning_rate: float = 1e-3,
+    seed: int = 0,
+    progress: bool = False,
+    log: Callable[[str], None] | None = None,
+) -> list[float]:
+    """Fit ``model`` on windows of 1 to ``model.history`` pairs (each minibatch one length) with Adam on
+    the normalised Δx; returns the mean training loss of each epoch."""
+    from tqdm import tqdm
+
+    for name, value in (("epochs", epochs), ("batch_size", batch_size)):
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    torch.manual_seed(seed)
+    model.set_normalisation(train)
+    windows = {L: _windows(train, L) for L in range(1, model.history + 1)}
+    optimizer = torch.optim.Adam(model.parameters(), lr=learning_rate)
+    generator = torch.Generator().manual_seed(seed)
+    losses = []
+    model.train()
+    for epoch in tqdm(range(epochs), disable=not progress, desc="train", unit="epoch"):
+        batches = []
+        for L, (x, _, _) in windows.items():
+            order = torch.randperm(x.shape[0], generator=generator)
+            batches += [(L, order[i : i + batch_size]) for i in range(0, x.shape[0], batch_size)]
+        shuffle = torch.randperm(len(batches), generator=generator).tolist()
+        total, count = 0.0, 0
+        for b in shuffle:
+            L, idx = batches[b]
+            x, u, y = windows[L]
+            xs, us, ys = x[idx].float(), u[idx].float(), y[idx].float()
+            predicted = model(xs, us)
+            loss = (((predicted - ys) / model.dx_std) ** 2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total += float(loss.detach()) * len(idx)
+            count += len(idx)
+        losses.append(total / count)
+        if log is not None:
+            log(f"epoch {epoch + 1}/{epochs}: train loss {losses[-1]:.4g}")
+    model.eval()
+    return losses
+
+
+def split_episodes(transitions: Transitions, held_out: float = 0.2) -> tuple[Transitions, Transitions]:
+    """Split whole episodes (the last ``held_out`` fraction of them, at least one) off for evaluation;
+    a single episode is split in time instead."""
+    if not 0 < held_out < 1:
+        raise ValueError(f"held_out must be in (0, 1), got {held_out!r}")
+    n = len(transitions.actions)
+    if n >= 2:
+        k = max(1, round(n * held_out))
+        return (Transitions(transitions.states[:-k], transitions.actions[:-k]),
+                Transitions(transitions.states[-k:], transitions.actions[-k:]))
+    s, a = transitions.states[0], transitions.actions[0]
+    cut = max(1, int(len(a) * (1 - held_out)))
+    return Transitions([s[: cut + 1]], [a[:cut]]), Transitions([s[cut:]], [a[cut:]])
+
