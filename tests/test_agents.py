@@ -180,7 +180,7 @@ def test_bad_hyperparameters_raise_naming_the_parameter(agent_class, env, field,
 def test_unknown_hyperparameter_and_missing_task(env):
     with pytest.raises(ValueError, match="svgd_steps"):
         MPPIAgent(env, svgd_steps=3)
-    with pytest.raises(TypeError, match="model= .*and cost="):
+    with pytest.raises(TypeError, match=r"model= .*and cost="):
         MPPIAgent(gym.make("CartPole-v1"))
     with pytest.raises(ValueError, match="unknown agent"):
         make_agent("ppo", env)

@@ -76,7 +76,8 @@ def test_agent_configs_list_every_hyperparameter():
     for name, agent_class in AGENTS.items():
         keys = set(yaml.safe_load((CONFIGS / "agent" / f"{name}.yaml").read_text()))
         fields = {f.name for f in dataclasses.fields(agent_class.config_class)}
-        assert keys == fields | {"name", "label"}, name
+        agent_keys = {"nthread"} | ({"gradients", "gradient_weights"} if name != "mppi" else set())
+        assert keys == fields | {"name", "label"} | agent_keys, name
 
 
 def test_tuned_hyperparameters_match_the_env_defaults():
@@ -197,6 +198,27 @@ def test_sb3_model_trains_and_runs_through_the_same_runner(tmp_path):
     expected, _ = agent.model.predict(agent.normalize(observation), deterministic=True)
     np.testing.assert_array_equal(agent.predict(observation)[0], expected)
     assert not np.allclose(agent.normalize(observation), observation)  # the statistics are applied
+
+
+def test_learned_dynamics_train_and_plan_through_the_app(tmp_path):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    train = subprocess.run([sys.executable, "-m", "soppi_gym.train_dynamics", "env=inverted_pendulum",
+                            "num_steps=600", "epochs=3", "hidden_size=16", "progress=false"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert train.returncode == 0, train.stderr[-3000:]
+    run_dir = tmp_path / "logs" / "train_dynamics" / "inverted_pendulum_0"
+    summary = json.loads((run_dir / "train_result.json").read_text())
+    assert summary["num_transitions"] == 600 and summary["held_out"]["model_mse"] > 0
+    assert "held-out one-step MSE" in train.stdout
+    run = _cli(["agent=soppi", "env=inverted_pendulum", "agent.gradients=learned",
+                f"agent.gradient_weights={run_dir / 'dynamics.pt'}", "agent.num_samples=16", "agent.horizon=5",
+                "agent.nthread=1", "episode_steps=5", "progress=false"], tmp_path)
+    assert run.returncode == 0, run.stderr[-3000:]
+    record = load_result(tmp_path / "logs" / "soppi" / "inverted_pendulum_0" / "result.json")
+    assert record["metrics"]["length"] == 5 and record["metrics"]["return"] == 5
+    bad = _cli(["agent=soppi", "env=hopper", "agent.gradients=learned",
+                f"agent.gradient_weights={run_dir / 'dynamics.pt'}", "episode_steps=2", "progress=false"], tmp_path)
+    assert bad.returncode != 0 and "dynamics.pt was trained for nx=4" in bad.stderr
 
 
 # -- records and statistics --------------------------------------------------------------------------------

@@ -138,5 +138,5 @@ def test_env_exposes_its_planning_task():
     assert task.hyperparameters["horizon"] == 80
     upright, down = torch.zeros(1, 4), torch.tensor([[0.0, 0.0, math.pi, 0.0]])
     assert task.cost.terminal(upright).item() == 0.0 < task.cost.terminal(down).item()
-    with pytest.raises(TypeError, match="no planning task.*not a MuJoCo env.*model="):
+    with pytest.raises(TypeError, match=r"no planning task.*not a MuJoCo env.*model="):
         get_planning_task(gym.make("CartPole-v1"))

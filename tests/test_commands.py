@@ -1,6 +1,7 @@
 """End-to-end smoke tests of the shipped commands, in subprocesses (tiny budgets)."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -42,6 +43,20 @@ def test_benchmark_prints_a_table_and_json_lines():
     assert all(r["peak_rss_mb"] > 50 for r in records)  # a process with torch loaded
     assert set(records[1]["split_ms"]) == {"rollout", "gradient", "kernel", "weighting"}
     assert "ratio mppi / pytorch_mppi at K=16" in result.stdout
+
+
+def test_rollout_benchmark_prints_throughput_overhead_and_gradient_sources():
+    result = subprocess.run(
+        [sys.executable, "benchmarks/rollout.py", "--num-samples", "8", "--horizon", "4", "--repeats", "1"],
+        capture_output=True, text=True, check=True, cwd=ROOT, timeout=300,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    records = {r["case"]: r for r in map(json.loads, filter(lambda x: x.startswith("{"), result.stdout.splitlines()))}
+    assert {"python_loop", "rollout_1_thread", "mppi_step_1_thread", "soppi_finite_difference", "soppi_learned"} <= set(
+        records
+    )
+    assert all(r["ms"] > 0 for r in records.values())
+    assert "target: 1-thread rollout >= 0.90 x loop throughput" in result.stdout
 
 
 @pytest.mark.slow

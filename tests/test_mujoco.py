@@ -154,10 +154,7 @@ def test_shipped_costs_rebuild_the_env_reward(env_id):
         if terminated or truncated:
             break
     x, x_next, u = (torch.from_numpy(np.asarray(a)) for a in (previous, states, actions))
-    if isinstance(cost, LocomotionCost):
-        rebuilt = cost.reward(x, x_next, u)
-    else:
-        rebuilt = cost.reward(x_next, u)
+    rebuilt = cost.reward(x, x_next, u) if isinstance(cost, LocomotionCost) else cost.reward(x_next, u)
     # exact up to the env's float32 arithmetic of its control cost (||a||² of a float32 action)
     np.testing.assert_allclose(rebuilt.numpy(), np.asarray(rewards), rtol=0, atol=1e-9)
     # with zero shaping the running cost is the negative reward, also through rollout_costs
@@ -199,7 +196,7 @@ def test_non_mujoco_env_without_a_model_says_what_the_agent_needs():
 
 
 def test_mujoco_env_without_a_shipped_cost_asks_for_one():
-    with pytest.raises(ValueError, match="no cost is shipped.*cost="):
+    with pytest.raises(ValueError, match=r"no cost is shipped.*cost="):
         MPPIAgent(gym.make("Swimmer-v5"))
     agent = MPPIAgent(gym.make("Swimmer-v5"), cost=lambda x, u: -x[:, 0], num_samples=8, horizon=4, nthread=1)
     assert agent.model.nx == 10
@@ -274,7 +271,7 @@ def test_gradient_noise_is_added_and_seeded():
     exact = SOPPIAgent(env, **kw).predict(obs)[0]
     noisy = [SOPPIAgent(env, gradient_noise_std=50.0, **kw).predict(obs)[0] for _ in range(2)]
     assert np.array_equal(noisy[0], noisy[1]) and not np.array_equal(noisy[0], exact)
-    with pytest.raises(ValueError, match="gradient_noise_std.*autograd"):
+    with pytest.raises(ValueError, match=r"gradient_noise_std.*autograd"):
         SteinMPCAgent(env, gradient_noise_std=0.1)
     with pytest.raises(ValueError, match="gradient_noise_std"):
         SOPPIAgent(env, gradient_noise_std=-1.0)
@@ -289,7 +286,7 @@ def test_baselines_autograd_mode_runs_on_mujoco_with_finite_differences(agent_cl
                         **keys)
     action, _ = agent.predict(obs)
     assert np.all(np.isfinite(action)) and action.shape == (1,)
-    with pytest.raises(ValueError, match="needs a differentiable model.*finite_difference"):
+    with pytest.raises(ValueError, match=r"needs a differentiable model.*finite_difference"):
         agent_class(env, grad_mode="autograd", gradients="autograd", nthread=1)
 
 
@@ -340,13 +337,13 @@ def test_bad_weights_files_raise_naming_the_file_and_the_mismatch(pendulum_model
         RecurrentDynamicsModel.load(path, env_id="Walker2d-v5")
     corrupt = tmp_path / "corrupt.pt"
     corrupt.write_bytes(b"not a torch file")
-    with pytest.raises(WeightsError, match="corrupt.pt.*corrupt"):
+    with pytest.raises(WeightsError, match=r"corrupt.pt.*corrupt"):
         RecurrentDynamicsModel.load(corrupt)
-    with pytest.raises(WeightsError, match="missing.pt does not exist.*train_dynamics"):
+    with pytest.raises(WeightsError, match=r"missing.pt does not exist.*train_dynamics"):
         RecurrentDynamicsModel.load(tmp_path / "missing.pt")
     other = tmp_path / "other.pt"
     torch.save({"metadata": {"format": "something else"}}, other)
-    with pytest.raises(WeightsError, match="other.pt is not a"):
+    with pytest.raises(WeightsError, match=r"other.pt is not a"):
         RecurrentDynamicsModel.load(other)
     with pytest.raises(WeightsError, match="nx=4"):
         SOPPIAgent(gym.make("Hopper-v5"), gradients="learned", gradient_weights=str(path), nthread=1)

@@ -90,7 +90,10 @@ class MPCAgent:
         self.observation_space = observation_space or getattr(env, "observation_space", None)
         self.action_space = action_space or getattr(env, "action_space", None)
         if config is None:
-            config = self._make_config({**(task.hyperparameters if task else {}), **hyperparameters})
+            # a task's defaults apply where the planner has the field (e.g. SOPPI's step size)
+            names = {f.name for f in dataclasses.fields(self.config_class)}
+            defaults = {k: v for k, v in (task.hyperparameters if task else {}).items() if k in names}
+            config = self._make_config({**defaults, **hyperparameters})
         elif hyperparameters:
             raise ValueError(
                 f"pass either config= or hyperparameter keywords, not both (got {sorted(hyperparameters)})"

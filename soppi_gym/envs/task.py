@@ -31,7 +31,8 @@ class PlanningTask:
         cost: the task cost (see :class:`~soppi_gym.core.types.Cost`).
         state_from_observation: maps one observation to the model's state ``x0`` [nx]; identity by
             default (the observation is the state).
-        hyperparameters: planner defaults tuned for this task, overridden by the agent's keywords.
+        hyperparameters: planner defaults tuned for this task, overridden by the agent's keywords; each
+            applies to the planners that have the field (so one dict can hold SOPPI's step size too).
         state_from_env: when set, reads the true state ``x0`` [nx] of env ``index`` (of a vec env; 0 for a
             single env) from the simulator instead of the observation (MuJoCo envs, whose observations
             drop coordinates), and prepares the dynamics to roll out from it.

@@ -34,6 +34,7 @@ DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "stein_mpc": "Stein MPC", "sv
 """How reports name each agent."""
 
 _NOT_HYPERPARAMETERS = ("name", "label")
+_AGENT_KEYS = ("gradients", "gradient_weights", "nthread")  # agent keywords that are not planner fields
 _SB3_KEYS = ("path", "algo", "vecnormalize", "deterministic", "device", "seed")
 _FIRST_ACTION_STEPS = (0, 25, 50, 100)  # t = 0, 0.5, 1, 2 s at dt = 0.02
 _FIRST_ACTION_SAMPLES = 1000
@@ -79,8 +80,9 @@ def _plain(value: Any) -> Any:
 def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
     """The agent an ``agent`` config describes, for ``env``.
 
-    Planner agents take every non-null key except ``name`` and ``label`` as a hyperparameter; an
-    unknown key raises ``ValueError`` listing the valid ones. ``name: sb3`` loads a saved SB3 model.
+    Planner agents take every non-null key except ``name``, ``label`` and the agent keywords
+    (``gradients``, ``gradient_weights``, ``nthread``) as a hyperparameter; an unknown key raises
+    ``ValueError`` listing the valid ones. ``name: sb3`` loads a saved SB3 model.
     """
     agent_config = _plain(dict(agent_config))
     name = agent_config.get("name")
@@ -96,11 +98,13 @@ def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
                              device=agent_config.get("device") or "cpu",
                              deterministic=bool(agent_config.get("deterministic", True)))
     fields = _planner_fields(name)
-    hyperparameters = {k: v for k, v in agent_config.items() if k not in _NOT_HYPERPARAMETERS and v is not None}
+    agent_keywords = {k: agent_config[k] for k in _AGENT_KEYS if agent_config.get(k) is not None}
+    hyperparameters = {k: v for k, v in agent_config.items()
+                       if k not in (*_NOT_HYPERPARAMETERS, *_AGENT_KEYS) and v is not None}
     unknown = sorted(set(hyperparameters) - set(fields))
     if unknown:
         raise ValueError(f"unknown hyperparameter(s) {unknown} for agent {name}; valid: {fields}")
-    return AGENTS[name](env, **hyperparameters)
+    return AGENTS[name](env, **agent_keywords, **hyperparameters)
 
 
 def agent_label(agent_config: Mapping[str, Any], agent: Any) -> str:

@@ -11,3 +11,4 @@ device: cpu
 dtype: float32
 seed: ${seed}
 update: null            # "noise" (u* = U + Σ w ε) or "samples" (u* = Σ w v)
+nthread: null           # MuJoCo rollout threads (null: the CPU cores)

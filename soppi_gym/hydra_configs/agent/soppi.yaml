@@ -17,3 +17,6 @@ likelihood_scale: null  # α of the driving term
 bandwidth: null         # RBF bandwidth (null: median heuristic)
 median_subsample: null  # particles the median heuristic looks at
 gradient_noise_std: null  # std of Gaussian noise added to every gradient (the paper's noisy trials)
+gradients: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
+gradient_weights: null  # the learned model's weights file (gradients=learned)
+nthread: null           # MuJoCo rollout threads (null: the CPU cores)

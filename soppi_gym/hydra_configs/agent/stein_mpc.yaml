@@ -18,3 +18,6 @@ step_size: null         # ε (null: N σ² score / 0.05 autograd)
 optimizer: null         # "sgd" or "adam" (null: sgd score / adam autograd)
 prior_sigma: null       # σ_p of the mixture prior (null: noise_sigma; .inf: no prior)
 bandwidth: null
+gradients: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
+gradient_weights: null  # the learned model's weights file (gradients=learned)
+nthread: null           # MuJoCo rollout threads (null: the CPU cores)

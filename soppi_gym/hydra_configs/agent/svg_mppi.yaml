@@ -20,3 +20,6 @@ optimizer: null         # "sgd" or "adam" (null: sgd score / adam autograd)
 guide_noise_sigma: null
 sigma_range: null       # [lo, hi] × σ clamp of the fitted sampling std
 prior_weight: null      # α of the nominal prior term
+gradients: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
+gradient_weights: null  # the learned model's weights file (gradients=learned)
+nthread: null           # MuJoCo rollout threads (null: the CPU cores)

@@ -1,0 +1,100 @@
+"""``python -m soppi_gym.train_dynamics env=… num_steps=…``: learn the one-step model SOPPI takes its
+gradients from where the simulator is not differentiable (``gradients=learned``).
+
+Records transitions of the simulator state ``x = [qpos, qvel, act]`` (random actions and/or a saved SB3
+policy with noise), trains a :class:`~soppi_gym.models.learned.RecurrentDynamicsModel`, and writes
+``dynamics.pt`` (loads with ``torch.load(weights_only=True)``) and ``train_result.json`` (the config,
+the held-out one-step errors of the model and of the zero-change baseline, seconds) into the run folder
+``logs/train_dynamics/<env>_<seed>/`` (or ``out=``).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+__all__ = ["main", "train"]
+
+log = logging.getLogger(__name__)
+
+
+def _policy(path: str, noise: float) -> Any:
+    from soppi_gym.agents.sb3 import SB3Agent
+
+    agent = SB3Agent.load(path)
+
+    def act(observation: Any, rng: Any) -> Any:
+        action, _ = agent.predict(observation, deterministic=True)
+        low, high = agent.action_space.low, agent.action_space.high
+        return (action + noise * (high - low) / 2 * rng.standard_normal(action.shape)).clip(low, high)
+
+    return act
+
+
+def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
+    """Collect, train, evaluate and save as ``cfg`` says (see the module docstring); returns the summary."""
+    from soppi_gym.experiments.app import make_env
+    from soppi_gym.experiments.results import write_json_atomic
+    from soppi_gym.models.learned import (
+        RecurrentDynamicsModel,
+        Transitions,
+        collect_transitions,
+        one_step_errors,
+        split_episodes,
+        train_model,
+    )
+
+    config = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
+    for key in ("num_steps", "epochs", "batch_size", "history", "hidden_size"):
+        if not isinstance(config[key], int) or config[key] <= 0:
+            raise ValueError(f"{key} must be a positive integer, got {config[key]!r}")
+    if not isinstance(config["random_steps"], int) or config["random_steps"] < 0:
+        raise ValueError(f"random_steps must be an integer >= 0, got {config['random_steps']!r}")
+    output_dir = Path(output_dir)
+    out = Path(config["out"]) if config.get("out") else output_dir / "dynamics.pt"
+    env = make_env(config["env"])
+    progress = bool(config.get("progress", True))
+    started = time.time()
+    policy = None if config["policy"] == "random" else _policy(config["policy"], config["policy_noise"])
+    data = collect_transitions(env, config["num_steps"], policy=policy, seed=config["seed"],
+                               action_smoothing=config["action_smoothing"], progress=progress)
+    if config["random_steps"]:
+        extra = collect_transitions(env, config["random_steps"], seed=config["seed"] + 1_000_000,
+                                    action_smoothing=config["action_smoothing"], progress=progress)
+        data = Transitions(data.states + extra.states, data.actions + extra.actions)
+    train_data, held_out = split_episodes(data, config["held_out"])
+    collect_seconds = time.time() - started
+    nx, nu = data.states[0].shape[1], data.actions[0].shape[1]
+    model = RecurrentDynamicsModel(nx, nu, config["hidden_size"], config["num_layers"], config["history"],
+                                   config["cell"], env_id=env.spec.id if env.spec else None)
+    losses = train_model(model, train_data, epochs=config["epochs"], batch_size=config["batch_size"],
+                         learning_rate=config["learning_rate"], seed=config["seed"], progress=progress,
+                         log=log.info)
+    errors = one_step_errors(model, held_out)
+    summary = {"config": config, "weights": str(out), "num_transitions": data.num_steps,
+               "held_out": errors, "train_losses": losses, "collect_seconds": collect_seconds,
+               "train_seconds": time.time() - started - collect_seconds}
+    model.save(out, extra={k: v for k, v in errors.items()})
+    write_json_atomic(output_dir / "train_result.json", summary)
+    env.close()
+    return summary
+
+
+@hydra.main(version_base="1.3", config_path="hydra_configs", config_name="train_dynamics")
+def main(cfg: DictConfig) -> None:
+    """Hydra entry point."""
+    summary = train(cfg, HydraConfig.get().runtime.output_dir)
+    errors = summary["held_out"]
+    print(f"saved {summary['weights']}: held-out one-step MSE {errors['model_mse']:.4g} "
+          f"(zero-change baseline {errors['zero_change_mse']:.4g}; per-dim units of std(Δx)), "
+          f"{summary['num_transitions']} transitions, {summary['train_seconds']:.0f} s of training")
+
+
+if __name__ == "__main__":
+    main()
