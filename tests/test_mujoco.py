@@ -349,3 +349,31 @@ def test_bad_weights_files_raise_naming_the_file_and_the_mismatch(pendulum_model
         SOPPIAgent(gym.make("Hopper-v5"), gradients="learned", gradient_weights=str(path), nthread=1)
     with pytest.raises(ValueError, match="gradient_weights"):
         SOPPIAgent(gym.make("Hopper-v5"), gradients="learned", nthread=1)
+
+
+# -- control on the real simulator ----------------------------------------------------------------------
+def _balance(agent_class, seed, steps, **keywords):
+    env = gym.make("InvertedPendulum-v5")
+    agent = agent_class(env, seed=seed, nthread=1, **keywords)
+    obs, _ = env.reset(seed=seed)
+    for step in range(steps):
+        action, _ = agent.predict(obs)
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            return step + 1, terminated
+    return steps, False
+
+
+@pytest.mark.parametrize("agent_class", [MPPIAgent, SOPPIAgent])
+def test_inverted_pendulum_stays_up_at_small_sizes(agent_class):
+    steps, fell = _balance(agent_class, seed=0, steps=100, num_samples=64, horizon=20)
+    assert not fell and steps == 100
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("agent_class", [MPPIAgent, SOPPIAgent])
+def test_inverted_pendulum_stays_up_for_the_whole_episode(agent_class, seed):
+    """The issue's target: K=256, H=30, MuJoCo rollouts, 1000 steps (the env's time limit), seeds 0-4."""
+    steps, fell = _balance(agent_class, seed=seed, steps=1000, num_samples=256, horizon=30)
+    assert not fell and steps == 1000

@@ -60,9 +60,16 @@ MUJOCO_COSTS: dict[str, Callable[[Any], Cost]] = {
 """Cost factories by env name (``env -> Cost``), reading the env's reward parameters."""
 
 MUJOCO_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
-    "InvertedPendulum": {"num_samples": 256, "horizon": 30, "noise_sigma": 1.0, "temperature": 1.0},
-    "Hopper": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0},
-    "Walker2d": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0},
+    # σ and λ: MPPI's best of a 3 × 3 grid (σ ∈ {0.3, 0.5, 0.8}, λ ∈ {0.03, 0.1, 0.3}, seeds 0-1, 1000 steps);
+    # every σ = 0.3 setting kept the pole up, no σ ≥ 0.5 did on both seeds. SOPPI's step size keeps the
+    # cart-pole's ε/σ² (0.5 / 3²): the repulsive move ε·|∇k| scales as ε/σ (bandwidth ∝ σ²), so a move
+    # that is a fixed fraction of σ needs ε ∝ σ².
+    "InvertedPendulum": {"num_samples": 256, "horizon": 30, "noise_sigma": 0.3, "temperature": 0.1,
+                         "svgd_step_size": 0.005},
+    # untuned starting points (the walker task tunes its own)
+    "Hopper": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0, "svgd_step_size": 0.014},
+    "Walker2d": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0,
+                 "svgd_step_size": 0.014},
 }
 """Planner defaults by env name (the agent's keywords override them)."""
 
