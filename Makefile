@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench bench-quick clean
+.PHONY: demo test lint bench bench-quick bench-rollout clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,9 @@ bench-quick: $(STAMP)
 
 bench: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) benchmarks/control_step.py
+
+bench-rollout: $(STAMP)
+	OMP_NUM_THREADS=1 $(PY) benchmarks/rollout.py
 
 clean:
 	rm -rf $(VENV) outputs

@@ -377,3 +377,21 @@ def test_inverted_pendulum_stays_up_for_the_whole_episode(agent_class, seed):
     """The issue's target: K=256, H=30, MuJoCo rollouts, 1000 steps (the env's time limit), seeds 0-4."""
     steps, fell = _balance(agent_class, seed=seed, steps=1000, num_samples=256, horizon=30)
     assert not fell and steps == 1000
+
+
+def test_steps_continue_from_the_exact_state_when_gradients_step_in_between():
+    env = _advanced("Walker2d-v5")
+    simulator = MujocoSimulator(env)
+    dynamics = MujocoDynamics.from_env(env, nthread=1)
+    dynamics.set_root(*simulator.physics_state())
+    actions = torch.from_numpy(_actions(env, K=4, H=2))
+    expected = torch.from_numpy(dynamics.simulator.rollout(*simulator.physics_state()[:1], actions.numpy(),
+                                                           simulator.physics_state()[1]))
+    x0 = torch.from_numpy(simulator.planning_state()).float().expand(4, -1)
+    first = dynamics.step(x0, actions[:, 0])
+    fd = FiniteDifferenceDynamics(dynamics, action_low=-1.0, action_high=1.0)
+    AutogradGradient(fd, soppi_gym.costs.walker2d_forward, 2)(first, actions[:, 1], 1)  # steps other rows
+    second = dynamics.step(first, actions[:, 1])  # continues from first's float64 rows, not its float32 copy
+    torch.testing.assert_close(second, expected[:, 2].float(), rtol=1.2e-7, atol=1e-12)
+    rebuilt = dynamics.step(first.clone(), actions[:, 1])  # a new tensor: rebuilt from the float32 values
+    assert (rebuilt.double() - expected[:, 2]).abs().max() > (second.double() - expected[:, 2]).abs().max()

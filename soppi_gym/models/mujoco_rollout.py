@@ -187,7 +187,9 @@ class MujocoDynamics:
         self.dt = float(model.opt.timestep) * self.simulator.frame_skip
         self._root: tuple[np.ndarray, np.ndarray | None] | None = None  # (full-physics state, warm start)
         self._root_x: dict[tuple[torch.dtype, torch.device], Tensor] = {}
-        self._last: tuple[Tensor, int, np.ndarray] | None = None  # (tensor step returned, its version, physics)
+        # the last few (tensor step returned, its version, its float64 physics rows): a step from one of
+        # them continues from the exact state (a few, because gradient sources call step in between)
+        self._recent: list[tuple[Tensor, int, np.ndarray]] = []
 
     @classmethod
     def from_env(cls, env: Any, nthread: int | None = None) -> MujocoDynamics:
@@ -223,8 +225,9 @@ class MujocoDynamics:
 
     def _physics_of(self, x: Tensor) -> tuple[np.ndarray, np.ndarray | None]:
         """Full-physics rows (and warm start) for the states x [K, nx]."""
-        if self._last is not None and x is self._last[0] and x._version == self._last[1]:
-            return self._last[2], None
+        for tensor, version, rows in self._recent:
+            if x is tensor and x._version == version:
+                return rows, None
         if self._root_matches(x):
             return self._root
         if self.simulator.nstate != 1 + self.nx:
@@ -243,7 +246,7 @@ class MujocoDynamics:
         actions = u.detach().cpu().double().numpy()[:, None]
         rows = self.simulator.physics_rollout(physics, actions, warm)[:, 0].copy()  # [K, nstate]
         out = torch.from_numpy(rows[:, 1 : 1 + self.nx]).to(dtype=x.dtype, device=x.device)
-        self._last = (out, out._version, rows)
+        self._recent = [(out, out._version, rows), *self._recent[:3]]
         return out
 
     def rollout(self, x0: Tensor, actions: Tensor) -> Tensor:
@@ -257,6 +260,6 @@ class MujocoDynamics:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state.update(_root_x={}, _last=None)
+        state.update(_root_x={}, _recent=[])
         return state
 
