@@ -295,6 +295,9 @@ def test_evaluate_policy_on_a_mujoco_vec_env():
     agent = MPPIAgent(venv, num_samples=32, horizon=10, nthread=1)
     mean, _ = evaluate_policy(agent, venv, n_eval_episodes=2)
     assert mean > 5
+    single = MPPIAgent(gym.make("InvertedPendulum-v5"), num_samples=8, horizon=4, nthread=1)
+    with pytest.raises(ValueError, match="more entries than the 1 env"):
+        single.predict(venv.reset())
 
 
 # -- the learned model --------------------------------------------------------------------------------

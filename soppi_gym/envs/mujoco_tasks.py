@@ -20,7 +20,7 @@ from soppi_gym.envs.task import PlanningTask
 from soppi_gym.envs.wrappers import MujocoSimulator
 from soppi_gym.models.mujoco_rollout import MujocoDynamics
 
-__all__ = ["MUJOCO_COSTS", "MUJOCO_HYPERPARAMETERS", "env_name", "mujoco_planning_task"]
+__all__ = ["MUJOCO_COSTS", "MUJOCO_HYPERPARAMETERS", "SimulatorStateReader", "env_name", "mujoco_planning_task"]
 
 
 def env_name(env: Any) -> str | None:
@@ -74,6 +74,26 @@ MUJOCO_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
 """Planner defaults by env name (the agent's keywords override them)."""
 
 
+class SimulatorStateReader:
+    """``reader(i)``: the planning state ``[qpos, qvel, act]`` of env i's simulator, after registering its
+    full-physics state and warm start with the dynamics (so the next rollout starts from the exact state)."""
+
+    def __init__(self, simulators: list[MujocoSimulator], dynamics: MujocoDynamics) -> None:
+        self.simulators = simulators
+        self.dynamics = dynamics
+
+    def __call__(self, index: int) -> np.ndarray:
+        """The state of env ``index`` (0 for a single env)."""
+        if not 0 <= index < len(self.simulators):
+            raise ValueError(
+                f"observation batch has more entries than the {len(self.simulators)} env(s) the agent was built "
+                f"with (env index {index}); build the agent with the vec env it plans for"
+            )
+        simulator = self.simulators[index]
+        self.dynamics.set_root(*simulator.physics_state())
+        return simulator.planning_state()
+
+
 def mujoco_planning_task(env: Any, cost: Cost | None = None, nthread: int | None = None) -> PlanningTask:
     """The :class:`PlanningTask` of a Gymnasium MuJoCo env (or a DummyVecEnv of them).
 
@@ -98,14 +118,9 @@ def mujoco_planning_task(env: Any, cost: Cost | None = None, nthread: int | None
         cost = MUJOCO_COSTS[name](envs[0])
     dynamics = MujocoDynamics(simulators[0].model, simulators[0].frame_skip, nthread)
 
-    def state_from_env(index: int) -> np.ndarray:
-        simulator = simulators[index]
-        dynamics.set_root(*simulator.physics_state())
-        return simulator.planning_state()
-
     return PlanningTask(
         dynamics=dynamics,
         cost=cost,
         hyperparameters=dict(MUJOCO_HYPERPARAMETERS.get(name, {})),
-        state_from_env=state_from_env,
+        state_from_env=SimulatorStateReader(simulators, dynamics),
     )

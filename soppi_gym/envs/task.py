@@ -81,6 +81,11 @@ def get_planning_task(env: Any, cost: Cost | None = None, nthread: int | None = 
         return base.planning_task()
     if is_mujoco_env(env):
         return mujoco_planning_task(env, cost=cost, nthread=nthread)
+    if hasattr(env, "env_method") and not hasattr(env, "envs"):
+        raise TypeError(
+            f"{type(env).__name__} keeps its envs in other processes, so the agent cannot read their simulators "
+            "or planning tasks; use a DummyVecEnv (or pass model= and cost=)"
+        )
     raise TypeError(
         f"env {type(base).__name__} provides no planning task: it has no planning_task() method on "
         "env.unwrapped and is not a MuJoCo env (env.unwrapped.model / .data). Pass model= (a batched "
