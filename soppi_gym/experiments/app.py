@@ -57,9 +57,17 @@ def _return_metrics(episode: EpisodeResult) -> dict[str, float | None]:
     return {"return": episode.total_reward, "length": float(len(episode.actions))}
 
 
+def _pendulum_metrics(episode: EpisodeResult) -> dict[str, float | None]:
+    # InvertedPendulum-v5: states are [slider, hinge, slider_vel, hinge_vel]; the env ends at |hinge| > 0.2
+    slider, hinge = episode.states[1:, 0], episode.states[1:, 1]
+    return {**_return_metrics(episode), "rms_angle": float(np.sqrt(np.mean(hinge**2))),
+            "max_angle": float(np.max(np.abs(hinge))), "rms_slider": float(np.sqrt(np.mean(slider**2)))}
+
+
 TASK_METRICS: dict[str, Callable[[EpisodeResult], dict[str, float | None]]] = {
     "cartpole": _cartpole_task_metrics,
     "return": _return_metrics,
+    "pendulum": _pendulum_metrics,
 }
 """The env config's ``metrics`` names one of these; every run also gets ``ms_per_step``."""
 

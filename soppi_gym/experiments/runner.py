@@ -37,6 +37,10 @@ class EpisodeResult:
 
 
 def _true_state(env: Any, observation: np.ndarray) -> np.ndarray:
+    from soppi_gym.envs.wrappers import MujocoSimulator, is_mujoco_env
+
+    if is_mujoco_env(env):  # the simulator's [qpos, qvel, act], not the (partial) observation
+        return MujocoSimulator(env).planning_state()
     state = getattr(env.unwrapped, "state", None)
     return np.array(state if state is not None else observation, dtype=np.float64)
 

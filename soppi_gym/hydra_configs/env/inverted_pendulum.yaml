@@ -2,4 +2,4 @@
 name: inverted_pendulum
 id: InvertedPendulum-v5
 kwargs: null            # constructor arguments, e.g. env.kwargs={reset_noise_scale:0.1}
-metrics: return         # return, length, ms_per_step
+metrics: pendulum       # return, length, rms_angle, max_angle, rms_slider (rad, m), ms_per_step
