@@ -140,3 +140,18 @@ def test_env_exposes_its_planning_task():
     assert task.cost.terminal(upright).item() == 0.0 < task.cost.terminal(down).item()
     with pytest.raises(TypeError, match=r"no planning task.*not a MuJoCo env.*model="):
         get_planning_task(gym.make("CartPole-v1"))
+
+
+def test_cartpole_state_is_cloneable():
+    from soppi_gym.envs.wrappers import CloneableState
+
+    env = CartPoleSwingUpEnv()
+    env.reset(seed=0)
+    assert isinstance(env, CloneableState)
+    saved = env.get_state()
+    first = env.step(np.array([3.0], dtype=np.float32))[0]
+    env.step(np.array([-7.0], dtype=np.float32))
+    env.set_state(saved)
+    np.testing.assert_array_equal(env.step(np.array([3.0], dtype=np.float32))[0], first)
+    with pytest.raises(ValueError, match="4 finite numbers"):
+        env.set_state([0.0, 1.0])

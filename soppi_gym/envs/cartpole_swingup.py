@@ -97,6 +97,18 @@ class CartPoleSwingUpEnv(gym.Env):
             hyperparameters=dict(CARTPOLE_SWINGUP_HYPERPARAMETERS),
         )
 
+    def get_state(self) -> np.ndarray:
+        """A copy of the physics state ``[x, x_dot, theta, theta_dot]`` (the
+        :class:`~soppi_gym.envs.wrappers.CloneableState` protocol; the step counter is not part of it)."""
+        return self.state.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state from :meth:`get_state`."""
+        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        if state.shape != (4,) or not np.all(np.isfinite(state)):
+            raise ValueError(f"state must be 4 finite numbers [x, x_dot, theta, theta_dot], got {state!r}")
+        self.state = state.copy()
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start at θ = π, x = 0 at rest (or at ``options["state"]``). Returns ``(obs, info)``."""
         super().reset(seed=seed)
