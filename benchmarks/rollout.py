@@ -5,8 +5,9 @@
    ``mujoco.mj_step`` over the same work on one ``MjData`` (restore the state, set ``ctrl``, step), in
    the same run, interleaved. The issue's target: the 1-thread rollout reaches >= 90 % of the loop's
    throughput, and more threads scale where cores are free.
-2. Planning overhead: an MPPI control step (K, H) against the bare rollout of its K sequences, on the same
-   threads; overhead = 1 − rollout / step (target <= 20 %).
+2. Planning overhead: an MPPI control step (K, H) against the bare rollout of the K sequences it sampled
+   (the same actions: physics cost depends on them), on the same threads, interleaved; overhead =
+   1 − rollout / step (target <= 20 %).
 3. Milliseconds per SOPPI control step (M=1) with each gradient source: finite differences of the
    simulator, and a learned one-step model (trained here on a small random dataset, 2 epochs: the
    timing does not depend on its accuracy), against MPPI.
@@ -122,15 +123,25 @@ def main() -> None:
     for n in threads[1:]:
         print(f"scaling with {n} threads: {work / statistics.median(samples[f'rollout_{n}_thread']) / one:.2f}x")
 
-    # 2. planning overhead of an MPPI step over its own rollout (same thread count)
+    # 2. planning overhead of an MPPI step over the rollout of its own samples (same threads, interleaved:
+    #    the physics cost depends on the actions, contacts above all, so the peer is the same K sequences)
     print()
     obs = env.unwrapped._get_obs()
     for n in threads:
         agent = MPPIAgent(env, num_samples=K, horizon=H, nthread=n, noise_sigma=0.5, temperature=1.0)
-        step = timed(lambda agent=agent: agent.predict(obs), args.repeats)
-        bare = statistics.median(samples[f"rollout_{n}_thread"])
+        agent.predict(obs)
+        steps, bares = [], []
+        for _ in range(args.repeats):
+            start = time.perf_counter()
+            agent.predict(obs)
+            steps.append(time.perf_counter() - start)
+            sampled = agent.last_diagnostics.samples.double().numpy()
+            start = time.perf_counter()
+            rollouts[n].physics_rollout(physics, sampled, warmstart)
+            bares.append(time.perf_counter() - start)
+        step, bare = statistics.median(steps), statistics.median(bares)
         overhead = 1 - bare / step
-        print(f"MPPI step, {n} thread(s): {1000 * step:.1f} ms, rollout alone {1000 * bare:.1f} ms, "
+        print(f"MPPI step, {n} thread(s): {1000 * step:.1f} ms, the rollout of its samples alone {1000 * bare:.1f} ms, "
               f"overhead outside the simulator {100 * overhead:.0f} % (target <= 20 %)")
         print(json.dumps({"case": f"mppi_step_{n}_thread", "ms": 1000 * step, "rollout_ms": 1000 * bare,
                           "overhead": overhead}))

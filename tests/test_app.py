@@ -216,6 +216,11 @@ def test_learned_dynamics_train_and_plan_through_the_app(tmp_path):
     assert run.returncode == 0, run.stderr[-3000:]
     record = load_result(tmp_path / "logs" / "soppi" / "inverted_pendulum_0" / "result.json")
     assert record["metrics"]["length"] == 5 and record["metrics"]["return"] == 5
+    from soppi_gym.experiments.report import write_report
+
+    write_report(tmp_path / "logs", out_dir=tmp_path / "report")
+    assert (tmp_path / "report" / "pendulum.png").exists()  # the pendulum's own figure,
+    assert not (tmp_path / "report" / "response.png").exists()  # not the cart-pole's (other state layout)
     bad = _cli(["agent=soppi", "env=hopper", "agent.gradients=learned",
                 f"agent.gradient_weights={run_dir / 'dynamics.pt'}", "episode_steps=2", "progress=false"], tmp_path)
     assert bad.returncode != 0 and "dynamics.pt was trained for nx=4" in bad.stderr

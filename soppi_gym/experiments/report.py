@@ -260,9 +260,12 @@ def comparison_tables(rows: Sequence[Row], metrics: Sequence[str], comparisons: 
 def _update_rules(rows: Sequence[Row]) -> list[str]:
     lines = []
     for row in rows:
-        agent = row.runs[0]["config"]["agent"]
+        agent = {**row.runs[0]["config"]["agent"], **(row.runs[0].get("planner_config") or {})}  # as resolved
         rule = agent.get("update")
         mode = agent.get("grad_mode")
+        if agent.get("name") == "sb3":
+            lines.append(f"- {row.label}: a trained policy (no planning)")
+            continue
         bits = [f"update rule: {rule}" if rule else "update rule: particle choice (no MPPI average)"]
         if mode:
             bits.append(f"gradients: {mode}")

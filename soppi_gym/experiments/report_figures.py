@@ -13,7 +13,7 @@ import numpy as np
 
 from soppi_gym.experiments.metrics import wrap_angle_np
 
-__all__ = ["draw_figures", "plot_first_actions", "plot_metric_vs_samples", "plot_response_bands"]
+__all__ = ["draw_figures", "plot_first_actions", "plot_metric_vs_samples", "plot_pendulum_bands", "plot_response_bands"]
 
 _VS_K_METRICS = ("mse_theta", "ts_theta_5", "ts_theta_10", "mse_x", "return", "walking_time")
 
@@ -35,6 +35,9 @@ def _save(plt: Any, fig: Any, path: Path, dpi: int) -> Path:
 
 
 def _cartpole_states(run: dict[str, Any]) -> np.ndarray | None:
+    # only the cart-pole task's states are [x, x_dot, θ, θ_dot] (InvertedPendulum's 4 are [x, θ, ...])
+    if (run.get("config", {}).get("env") or {}).get("metrics") != "cartpole":
+        return None
     states = np.asarray(run.get("series", {}).get("state", []), dtype=np.float64)
     if states.ndim != 2 or states.shape[1] != 4:
         return None
@@ -182,11 +185,43 @@ def plot_metric_vs_samples(rows: Sequence[Any], path: Path) -> Path | None:
     return _save(plt, fig, path, dpi=110)
 
 
+def plot_pendulum_bands(rows: Sequence[Any], path: Path) -> Path | None:
+    """InvertedPendulum-v5 runs (``metrics: pendulum``): |hinge angle| and |slider| over time per row, mean
+    ± std over seeds, with the env's 0.2 rad termination bound. None if there are no such runs."""
+    data = []
+    for row in rows:
+        runs = [r for r in row.runs if (r.get("config", {}).get("env") or {}).get("metrics") == "pendulum"]
+        series = [np.asarray(r.get("series", {}).get("state", []), dtype=np.float64) for r in runs]
+        series = [s for s in series if s.ndim == 2 and s.shape[1] >= 2]
+        if series:
+            n = min(len(s) for s in series)
+            data.append((row, np.stack([s[:n] for s in series]), float(runs[0].get("dt", 0.04))))
+    if not data:
+        return None
+    plt = _pyplot()
+    fig, (ax_theta, ax_x) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for index, (row, stack, dt) in enumerate(data):
+        t = np.arange(1, stack.shape[1] + 1) * dt
+        for ax, values in ((ax_theta, np.abs(stack[:, :, 1])), (ax_x, np.abs(stack[:, :, 0]))):
+            mean, std = values.mean(0), values.std(0)
+            ax.plot(t, mean, lw=1.0, color=f"C{index % 10}", label=f"{row.label} (n={len(stack)})")
+            ax.fill_between(t, np.maximum(mean - std, 0), mean + std, color=f"C{index % 10}", alpha=0.12, lw=0)
+    ax_theta.axhline(0.2, color="grey", lw=0.8, ls="--")
+    ax_theta.set_ylabel("|hinge angle| (rad)")
+    ax_x.set_ylabel("|slider| (m)")
+    ax_x.set_xlabel("time (s)")
+    ax_theta.legend(fontsize=7)
+    for ax in (ax_theta, ax_x):
+        ax.grid(alpha=0.3)
+    fig.suptitle("InvertedPendulum-v5: mean ± std over seeds (dashed: the env's termination bound)")
+    return _save(plt, fig, path, dpi=110)
+
+
 def draw_figures(rows: Sequence[Any], root: Path) -> list[Path]:
     """Every figure that applies to these rows, written into ``root``; returns their paths."""
     written = []
     for name, draw in (("response.png", plot_response_bands), ("first_actions.png", plot_first_actions),
-                       ("metrics_vs_K.png", plot_metric_vs_samples)):
+                       ("metrics_vs_K.png", plot_metric_vs_samples), ("pendulum.png", plot_pendulum_bands)):
         path = draw(rows, root / name)
         if path is not None:
             written.append(path)

@@ -76,5 +76,5 @@ def resolve_gradient_model(
                 "gradients='learned' needs gradient_weights= (a file from python -m soppi_gym.train_dynamics env=...)"
             )
         learned = RecurrentDynamicsModel.load(weights, nx=model.nx, nu=model.nu, env_id=_env_id(env))
-        return SurrogateGradientDynamics(model, learned)
+        return SurrogateGradientDynamics(model, learned.to(config.device))
     raise ValueError(f"gradients must be one of {GRADIENT_SOURCES} or a differentiable model, got {gradients!r}")
