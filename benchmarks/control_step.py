@@ -1,4 +1,5 @@
-"""Median milliseconds per control step: our MPPI and SOPPI (M=1, M=5) against pytorch_mppi.
+"""Median milliseconds per control step: our MPPI and SOPPI (M=1, M=5; M=1 with the binned kernel) against
+pytorch_mppi.
 
 All planners get the same cart-pole dynamics (Florian, with friction), the same swing-up cost, K, H=80,
 σ=3 N, λ=10, ±10 N bounds, float32 and one CPU thread. They are timed in one process, after warm-up,
@@ -24,10 +25,10 @@ import sys
 import time
 from collections.abc import Callable
 
-PLANNERS = ("mppi", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_full_median", "stein_mpc_score",
-            "stein_mpc_autograd", "svg_mppi_score", "svg_mppi_autograd", "pytorch_mppi")
-DEFAULT_PLANNERS = ("mppi", "mppi_step_loop", "soppi_m1", "soppi_m5", "stein_mpc_score", "svg_mppi_score",
-                    "pytorch_mppi")
+PLANNERS = ("mppi", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_full_median", "soppi_m1_binned",
+            "stein_mpc_score", "stein_mpc_autograd", "svg_mppi_score", "svg_mppi_autograd", "pytorch_mppi")
+DEFAULT_PLANNERS = ("mppi", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_binned", "stein_mpc_score",
+                    "svg_mppi_score", "pytorch_mppi")
 X0 = (0.1, 0.5, 2.0, 1.0)  # mid-swing: pole 115° from upright, moving
 
 
@@ -73,7 +74,9 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
         M = int(name.split("_m")[1][0])
         # soppi_m1_full_median: the median heuristic over all K² pairs at every step, to show its cost
         subsample = K if name.endswith("full_median") else 128
-        planner = SOPPIPlanner(SOPPIConfig(**common, svgd_steps=M, median_subsample=subsample), dynamics, cost)
+        kernel = "binned" if name.endswith("binned") else "exact"  # soppi_m1_binned: the O(K + bins) kernel
+        planner = SOPPIPlanner(SOPPIConfig(**common, svgd_steps=M, median_subsample=subsample, kernel=kernel),
+                               dynamics, cost)
 
         def timed(fn, key):
             def wrapper(*args):
@@ -92,11 +95,13 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
             import soppi_gym.core.soppi as soppi_module
 
             soppi_module.svgd_direction = timed(kernel_module.svgd_direction, "kernel")
+            soppi_module.binned_svgd_direction = timed(kernel_module.binned_svgd_direction, "kernel")
             soppi_module.median_bandwidth = timed(kernel_module.median_bandwidth, "kernel")
             try:
                 return original_step(x, v, t)
             finally:
                 soppi_module.svgd_direction = kernel_module.svgd_direction
+                soppi_module.binned_svgd_direction = kernel_module.binned_svgd_direction
                 soppi_module.median_bandwidth = kernel_module.median_bandwidth
 
         planner.svgd_step = svgd_step

@@ -11,7 +11,7 @@ import math
 import torch
 from torch import Tensor
 
-__all__ = ["median_bandwidth", "pairwise_sq_distances", "rbf_kernel", "svgd_direction"]
+__all__ = ["binned_svgd_direction", "median_bandwidth", "pairwise_sq_distances", "rbf_kernel", "svgd_direction"]
 
 
 def pairwise_sq_distances(v: Tensor) -> Tensor:
@@ -98,3 +98,65 @@ def svgd_direction(
         return (driving + repulsive).div_(K)
     parts["driving"], parts["repulsive"] = driving.div(K), repulsive.div_(K)
     return parts["driving"] + repulsive
+
+
+def binned_svgd_direction(
+    v: Tensor,
+    score: Tensor,
+    bandwidth: Tensor | float,
+    bins: int = 512,
+    parts: dict[str, Tensor] | None = None,
+) -> Tensor:
+    """The SVGD direction of :func:`svgd_direction` for 1-D particles in O(K + bins²) time and memory,
+    without the K×K kernel.
+
+    The particles are spread onto a uniform grid of ``bins`` points over ``[min v, max v]`` by linear
+    binning (each particle's score and unit mass shared between its two neighbouring grid points), the
+    grid is convolved with the kernel ``k(Δ) = exp(-Δ²/h)`` (driving term) and with its derivative
+    ``(2/h) Δ k(Δ)`` (repulsive term, so no cancellation between two large sums), and the result is
+    interpolated back to the particles linearly. The error is O((spacing)² / h) relative to each term
+    (binned kernel density estimation); with the median heuristic it is below 1 % at 512 bins for
+    K ≤ 16384 (``tests/test_kernels_binned.py`` measures it).
+
+    Args:
+        v: particles, shape [K, 1].
+        score: shape [K, 1].
+        bandwidth: h, a float or 0-d tensor.
+        bins: grid points (>= 2).
+        parts: as in :func:`svgd_direction`.
+
+    Returns:
+        φ, shape [K, 1].
+    """
+    K, d = v.shape
+    if d != 1:
+        raise ValueError(f"the binned kernel needs 1-D particles (one action dim), got {d} dims; use the exact kernel")
+    if not isinstance(bins, int) or bins < 2:
+        raise ValueError(f"bins must be an integer >= 2, got {bins!r}")
+    h = bandwidth if isinstance(bandwidth, Tensor) else torch.tensor(float(bandwidth), dtype=v.dtype, device=v.device)
+    x = v[:, 0]
+    low = x.min()
+    spacing = ((x.max() - low) / (bins - 1)).clamp_min(torch.finfo(v.dtype).eps)
+    position = (x - low) / spacing
+    index = position.floor().clamp_(0, bins - 2)
+    upper_weight = (position - index).clamp_(0.0, 1.0)
+    lower_weight = 1.0 - upper_weight
+    index = index.long()
+    # linear binning of [score, 1] onto the grid: [bins, 2]
+    values = torch.stack((score[:, 0], torch.ones_like(x)), dim=1)
+    grid = torch.zeros((bins, 2), dtype=v.dtype, device=v.device)
+    grid.index_add_(0, index, values * lower_weight[:, None])
+    grid.index_add_(0, index + 1, values * upper_weight[:, None])
+    # the kernel and its derivative at the 2·bins − 1 grid offsets g_m − g_n = (m − n)·spacing; the
+    # Toeplitz matrix T[m, n] = f(m − n) is a strided view, U[m, j] = f[m + j] with j = bins − 1 − n,
+    # so T @ g = U @ flip(g): 2·bins exponentials instead of bins²
+    offsets = torch.arange(-(bins - 1), bins, dtype=v.dtype, device=v.device) * spacing
+    kernel = (offsets.square() / h).clamp_(max=_MAX_EXPONENT).neg_().exp_()
+    both = torch.stack((kernel, (offsets * kernel).mul_(2.0 / h)))  # [2, 2·bins − 1]: k and (2/h) Δ k
+    windows = both.unfold(1, bins, 1)  # [2, bins, bins]: windows[c, m, j] = both[c, m + j]
+    sums = torch.bmm(windows, grid.T.flip(1).unsqueeze(-1)).squeeze(-1).T  # [bins, 2]: driving, repulsive
+    at_particles = sums[index] * lower_weight[:, None] + sums[index + 1] * upper_weight[:, None]
+    driving, repulsive = at_particles[:, :1].div(K), at_particles[:, 1:].div(K)
+    if parts is not None:
+        parts["driving"], parts["repulsive"] = driving, repulsive
+    return driving + repulsive

@@ -21,7 +21,7 @@ import torch
 from torch import Tensor
 
 from soppi_gym.core.gradients import AutogradGradient
-from soppi_gym.core.kernels import median_bandwidth, svgd_direction
+from soppi_gym.core.kernels import binned_svgd_direction, median_bandwidth, svgd_direction
 from soppi_gym.core.planner import SamplingPlanner
 from soppi_gym.core.sampling import clamp_actions
 from soppi_gym.core.types import Cost, Dynamics, GradientSource, SOPPIConfig
@@ -52,6 +52,8 @@ class SOPPIPlanner(SamplingPlanner):
         gradient_model: Dynamics | None = None,
     ) -> None:
         super().__init__(config, dynamics, cost, gradient_model)
+        if config.kernel == "binned" and self.nu != 1:
+            raise ValueError(f"kernel='binned' needs one action dim, this model has nu={self.nu}; use kernel='exact'")
         self._refines = config.svgd_steps > 0 and config.svgd_step_size > 0
         if gradient is None and self._refines:
             gradient = AutogradGradient(self.gradient_model, cost, config.horizon)
@@ -94,10 +96,13 @@ class SOPPIPlanner(SamplingPlanner):
         score = torch.nan_to_num(self.gradient(x, v, t), nan=0.0, posinf=0.0, neginf=0.0)
         score = self._noisy(score, self._step_generator).mul_(-cfg.likelihood_scale)
         bandwidth = cfg.bandwidth if cfg.bandwidth is not None else median_bandwidth(v, cfg.median_subsample)
-        if self._workspace is None or self._workspace.shape[0] != v.shape[0]:
-            self._workspace = torch.empty((v.shape[0], v.shape[0]), dtype=v.dtype, device=v.device)
         parts: dict[str, Tensor] = {}
-        phi = svgd_direction(v, score, bandwidth, self._workspace, parts)
+        if cfg.kernel == "binned":
+            phi = binned_svgd_direction(v, score, bandwidth, cfg.kernel_bins, parts)
+        else:
+            if self._workspace is None or self._workspace.shape[0] != v.shape[0]:
+                self._workspace = torch.empty((v.shape[0], v.shape[0]), dtype=v.dtype, device=v.device)
+            phi = svgd_direction(v, score, bandwidth, self._workspace, parts)
         self._term_sums.append(torch.linalg.vector_norm(parts["driving"], 1))  # Σ |driving| over particles
         self._term_sums.append(torch.linalg.vector_norm(parts["repulsive"], 1))
         moved = clamp_actions(torch.add(v, phi, alpha=cfg.svgd_step_size), self.action_low, self.action_high)

@@ -229,6 +229,12 @@ class SOPPIConfig(MPPIConfig):
     gradient_noise_std: float = 0.0
     """Standard deviation of Gaussian noise added to every cost gradient the planner computes (the
     paper's noisy-gradient trials), drawn from the plan's own generator. 0: exact gradients."""
+    kernel: Literal["exact", "binned"] = "exact"
+    """How the SVGD direction is computed: ``"exact"`` (the dense K×K kernel) or ``"binned"`` (1-D actions
+    only: linear binning onto ``kernel_bins`` grid points, O(K + bins) memory, ~1e-3 relative error at
+    512 bins; see :func:`soppi_gym.core.kernels.binned_svgd_direction`)."""
+    kernel_bins: int = 512
+    """Grid points of the binned kernel."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -240,6 +246,10 @@ class SOPPIConfig(MPPIConfig):
             _check_number("bandwidth", self.bandwidth, positive=True)
         _check_positive_int("median_subsample", self.median_subsample)
         _check_number("gradient_noise_std", self.gradient_noise_std, positive=False)
+        if self.kernel not in ("exact", "binned"):
+            raise ValueError(f"kernel must be 'exact' or 'binned', got {self.kernel!r}")
+        if not _is_int(self.kernel_bins) or self.kernel_bins < 2:
+            raise ValueError(f"kernel_bins must be an integer >= 2, got {self.kernel_bins!r}")
 
 
 @dataclass(frozen=True)
