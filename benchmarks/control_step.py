@@ -10,6 +10,8 @@ of its own (peak RSS is a per-process high-water mark).
 
     python benchmarks/control_step.py --quick      # K in {500, 1000}
     python benchmarks/control_step.py              # K in {100, 500, 1000, 4000}
+    python benchmarks/control_step.py --planners mppi soppi_m1_binned --sizes 1000 4000 16384   # K^a fits
+    python benchmarks/control_step.py --planners mppi soppi_m1_binned --sizes 1000 --horizons 20 40 80 160
 
 Prints a table, one JSON line per case and the issue's target ratios.
 """
@@ -175,6 +177,33 @@ def time_interleaved(names, K, horizon, repeats, budget) -> list[dict]:
     return records
 
 
+def scaling_fits(records: list[dict]) -> list[str]:
+    """Least-squares exponents of ``ms ∝ K^a`` (per planner and H, over K >= 1000 when there are two
+    such sizes, else over all) and ``ms ∝ H^b`` (per planner and K), as printable lines."""
+    import math
+
+    def fit(points: list[tuple[float, float]]) -> float:
+        xs, ys = [math.log(x) for x, _ in points], [math.log(y) for _, y in points]
+        mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+        return sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sum((x - mx) ** 2 for x in xs)
+
+    lines = []
+    groups: dict[tuple, list[tuple[float, float]]] = {}
+    for r in records:
+        groups.setdefault(("K", r["planner"], r["horizon"]), []).append((r["K"], r["ms_median"]))
+        groups.setdefault(("H", r["planner"], r["K"]), []).append((r["horizon"], r["ms_median"]))
+    for (axis, planner, other), points in groups.items():
+        if axis == "K":
+            large = [p for p in points if p[0] >= 1000]
+            points = large if len(large) >= 2 else points
+        if len({x for x, _ in points}) < 2:
+            continue
+        low, high = min(x for x, _ in points), max(x for x, _ in points)
+        fixed = f"H={other}" if axis == "K" else f"K={other}"
+        lines.append(f"scaling {planner} ({fixed}): time ∝ {axis}^{fit(points):.2f} for {axis} in [{low}, {high}]")
+    return lines
+
+
 def peak_memory(name: str, K: int, horizon: int) -> float:
     """Peak RSS (MB) of a fresh process that builds planner ``name`` and runs three control steps."""
     cmd = [sys.executable, __file__, "--memory-case", name, str(K), "--horizon", str(horizon)]
@@ -191,6 +220,7 @@ def main() -> None:
                         help="cases to run (soppi_m1_full_median and the *_autograd modes, seconds a step, "
                         "are opt-in)")
     parser.add_argument("--horizon", type=int, default=80)
+    parser.add_argument("--horizons", type=int, nargs="*", help="a sweep in H (overrides --horizon), e.g. 20 40 80 160")
     parser.add_argument("--repeats", type=int, default=30, help="timed control steps per planner (at most)")
     parser.add_argument("--budget", type=float, default=30.0, help="seconds per K before stopping early")
     parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory subprocesses")
@@ -213,25 +243,31 @@ def main() -> None:
         return
 
     sizes = args.sizes or ([500, 1000] if args.quick else [100, 500, 1000, 4000])
+    horizons = args.horizons or [args.horizon]
     records = []
-    print(f"{'planner':<22}{'K':>6}{'ms/step':>10}{'peak MB':>10}  split (ms)")
-    for K in sizes:
-        for record in time_interleaved(args.planners, K, args.horizon, args.repeats, args.budget):
-            record["peak_rss_mb"] = None if args.no_memory else peak_memory(record["planner"], K, args.horizon)
-            records.append(record)
-            split = " ".join(f"{k}={v:.1f}" for k, v in record.get("split_ms", {}).items())
-            peak = "-" if record["peak_rss_mb"] is None else f"{record['peak_rss_mb']:.0f}"
-            print(f"{record['planner']:<22}{K:>6}{record['ms_median']:>10.2f}{peak:>10}  {split}", flush=True)
+    print(f"{'planner':<22}{'K':>6}{'H':>5}{'ms/step':>10}{'peak MB':>10}  split (ms)")
+    for horizon in horizons:
+        for K in sizes:
+            for record in time_interleaved(args.planners, K, horizon, args.repeats, args.budget):
+                record["peak_rss_mb"] = None if args.no_memory else peak_memory(record["planner"], K, horizon)
+                records.append(record)
+                split = " ".join(f"{k}={v:.1f}" for k, v in record.get("split_ms", {}).items())
+                peak = "-" if record["peak_rss_mb"] is None else f"{record['peak_rss_mb']:.0f}"
+                print(f"{record['planner']:<22}{K:>6}{horizon:>5}{record['ms_median']:>10.2f}{peak:>10}  {split}",
+                      flush=True)
     for record in records:
         print(json.dumps(record))
-    by = {(r["planner"], r["K"]): r["ms_median"] for r in records}
+    by = {(r["planner"], r["K"]): r["ms_median"] for r in records if r["horizon"] == horizons[0]}
     for K in sizes:
         if ("mppi", K) in by and ("pytorch_mppi", K) in by:
             ratio = by["mppi", K] / by["pytorch_mppi", K]
             print(f"ratio mppi / pytorch_mppi at K={K}: {ratio:.2f} (target <= 0.5 at 1000)")
-        if ("mppi", K) in by and ("soppi_m1", K) in by:
-            ratio = by["soppi_m1", K] / by["mppi", K]
-            print(f"ratio soppi_m1 / mppi at K={K}: {ratio:.1f} (target <= 25 at 1000)")
+        for soppi in ("soppi_m1", "soppi_m1_binned"):
+            if ("mppi", K) in by and (soppi, K) in by:
+                ratio = by[soppi, K] / by["mppi", K]
+                print(f"ratio {soppi} / mppi at K={K}: {ratio:.1f} (target <= 25 at 1000)")
+    for line in scaling_fits(records):
+        print(line)
     for r in records:
         if r["planner"].startswith("soppi") and r["K"] == 4000 and r["peak_rss_mb"] is not None:
             print(f"{r['planner']} at K=4000: peak RSS {r['peak_rss_mb']:.0f} MB (target < 1 GB)")
