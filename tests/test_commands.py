@@ -59,6 +59,17 @@ def test_rollout_benchmark_prints_throughput_overhead_and_gradient_sources():
     assert "target: 1-thread rollout >= 0.90 x loop throughput" in result.stdout
 
 
+def test_gpu_benchmark_runs_on_the_cpu_for_a_smoke_check():
+    result = subprocess.run(
+        [sys.executable, "benchmarks/gpu.py", "--device", "cpu", "--sizes", "32", "--repeats", "1", "--horizon", "5"],
+        capture_output=True, text=True, check=True, cwd=ROOT, timeout=300,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    records = [json.loads(line) for line in result.stdout.splitlines() if line.startswith("{")]
+    assert [r["case"] for r in records] == ["mppi", "soppi_m1", "soppi_m1_binned"]
+    assert all(r["ms"] > 0 and r["K"] == 32 for r in records)
+
+
 @pytest.mark.slow
 def test_full_demo_runs():
     subprocess.run([sys.executable, "-m", "soppi_gym.demo"], check=True, cwd=ROOT, timeout=600)
