@@ -27,8 +27,9 @@ import sys
 import time
 from collections.abc import Callable
 
-PLANNERS = ("mppi", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_full_median", "soppi_m1_binned",
-            "stein_mpc_score", "stein_mpc_autograd", "svg_mppi_score", "svg_mppi_autograd", "pytorch_mppi")
+PLANNERS = ("mppi", "mppi_compiled", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_full_median",
+            "soppi_m1_binned", "stein_mpc_score", "stein_mpc_autograd", "svg_mppi_score", "svg_mppi_autograd",
+            "pytorch_mppi")
 DEFAULT_PLANNERS = ("mppi", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_binned", "stein_mpc_score",
                     "svg_mppi_score", "pytorch_mppi")
 X0 = (0.1, 0.5, 2.0, 1.0)  # mid-swing: pole 115° from upright, moving
@@ -114,7 +115,8 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
                 nx, nu, differentiable = 4, 1, True
                 step = staticmethod(dynamics.step)
             model = StepOnly()
-        planner = MPPIPlanner(MPPIConfig(**common), model, cost)
+        # mppi_compiled: rollout and costs as one torch.compile'd program (compiles during the warm-up)
+        planner = MPPIPlanner(MPPIConfig(**common, compile=name == "mppi_compiled"), model, cost)
     state = planner.initial_state()
 
     def step() -> None:
@@ -218,7 +220,7 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="*", help="override the list of K")
     parser.add_argument("--planners", nargs="*", default=list(DEFAULT_PLANNERS), choices=PLANNERS,
                         help="cases to run (soppi_m1_full_median and the *_autograd modes, seconds a step, "
-                        "are opt-in)")
+                        "and mppi_compiled, ~50 s of compiling, are opt-in)")
     parser.add_argument("--horizon", type=int, default=80)
     parser.add_argument("--horizons", type=int, nargs="*", help="a sweep in H (overrides --horizon), e.g. 20 40 80 160")
     parser.add_argument("--repeats", type=int, default=30, help="timed control steps per planner (at most)")
@@ -259,9 +261,10 @@ def main() -> None:
         print(json.dumps(record))
     by = {(r["planner"], r["K"]): r["ms_median"] for r in records if r["horizon"] == horizons[0]}
     for K in sizes:
-        if ("mppi", K) in by and ("pytorch_mppi", K) in by:
-            ratio = by["mppi", K] / by["pytorch_mppi", K]
-            print(f"ratio mppi / pytorch_mppi at K={K}: {ratio:.2f} (target <= 0.5 at 1000)")
+        for mppi in ("mppi", "mppi_compiled"):
+            if (mppi, K) in by and ("pytorch_mppi", K) in by:
+                ratio = by[mppi, K] / by["pytorch_mppi", K]
+                print(f"ratio {mppi} / pytorch_mppi at K={K}: {ratio:.2f} (target <= 0.5 at 1000; issue 8: <= 0.2)")
         for soppi in ("soppi_m1", "soppi_m1_binned"):
             if ("mppi", K) in by and (soppi, K) in by:
                 ratio = by[soppi, K] / by["mppi", K]

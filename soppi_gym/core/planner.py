@@ -10,6 +10,7 @@ refines the samples there) and nothing else; planners with another step (Stein M
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -171,9 +172,12 @@ class SamplingPlanner(Planner):
             noise = sample_noise(generator, cfg.num_samples, cfg.horizon, self.sigma)
             samples = clamp_actions(nominal + noise, self.action_low, self.action_high)
             self._step_generator = generator
-            states, samples = self.rollout(x0, samples)
+            if getattr(cfg, "compile", False):
+                costs = self._compiled_costs(x0, samples)
+            else:
+                states, samples = self.rollout(x0, samples)
+                costs = rollout_costs(self.cost, states, samples, x0)
             self._step_generator = None
-            costs = rollout_costs(self.cost, states, samples, x0)
             weights = mppi_weights(costs, cfg.temperature)
             new_plan = weighted_update(nominal, noise, samples, weights, cfg.update)
             new_plan = clamp_actions(new_plan, self.action_low, self.action_high)
@@ -187,6 +191,32 @@ class SamplingPlanner(Planner):
     def pop_extras(self) -> dict[str, Tensor]:
         """Hook: planner-specific diagnostics of the step just planned (see :class:`PlanDiagnostics`)."""
         return {}
+
+    compile_seconds: dict[tuple[int, ...], float]
+    """With ``compile=True``: seconds of the first (compiling) call per sample shape (K, H, nu)."""
+
+    def _compiled_costs(self, x0: Tensor, samples: Tensor) -> Tensor:
+        # MPPI's rollout and costs as one compiled program, compiled once per shape
+        if type(self).rollout is not SamplingPlanner.rollout:
+            raise ValueError(f"compile=True is supported for MPPI only; {type(self).__name__} refines its rollout")
+        if not hasattr(self, "_compiled"):
+            def rollout_and_costs(x0: Tensor, samples: Tensor) -> Tensor:
+                # a plain step loop: a model's fused rollout writes into buffers (out=), which compiles badly
+                x, states = x0.expand(samples.shape[0], -1), []
+                for t in range(samples.shape[1]):
+                    x = self.dynamics.step(x, samples[:, t])
+                    states.append(x)
+                return rollout_costs(self.cost, torch.stack(states, dim=1), samples, x0)
+
+            self._compiled = torch.compile(rollout_and_costs, dynamic=False)
+            self.compile_seconds = {}
+        shape = tuple(samples.shape)
+        if shape in self.compile_seconds:
+            return self._compiled(x0, samples)
+        start = time.perf_counter()
+        costs = self._compiled(x0, samples)
+        self.compile_seconds[shape] = time.perf_counter() - start
+        return costs
 
     def rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
         """Hook: roll the samples out. Returns ``(states [K, H, nx], actions rolled out [K, H, nu])``."""

@@ -52,6 +52,8 @@ class SOPPIPlanner(SamplingPlanner):
         gradient_model: Dynamics | None = None,
     ) -> None:
         super().__init__(config, dynamics, cost, gradient_model)
+        if config.compile:
+            raise ValueError("compile=True is supported for MPPI only; SOPPI steps through its rollout itself")
         if config.kernel == "binned" and self.nu != 1:
             raise ValueError(f"kernel='binned' needs one action dim, this model has nu={self.nu}; use kernel='exact'")
         self._refines = config.svgd_steps > 0 and config.svgd_step_size > 0

@@ -53,6 +53,8 @@ class SVGMPPIPlanner(Planner):
         self, config: SVGMPPIConfig, dynamics: Dynamics, cost: Cost, gradient_model: Dynamics | None = None
     ) -> None:
         super().__init__(config, dynamics, cost, gradient_model)
+        if config.compile:
+            raise ValueError("compile=True is supported for MPPI only; SVG-MPPI steps through its rollout itself")
         self._require_differentiable()
         guide_sigma = config.guide_noise_sigma
         self.guide_sigma = self.sigma.clone() if guide_sigma is None else torch.full_like(self.sigma, guide_sigma)

@@ -11,4 +11,5 @@ device: cpu
 dtype: float32
 seed: ${seed}
 update: null            # "noise" (u* = U + Σ w ε) or "samples" (u* = Σ w v)
+compile: null           # torch.compile the rollout and costs (MPPI only; ~50 s per new shape)
 nthread: null           # MuJoCo rollout threads (null: the CPU cores)

@@ -11,6 +11,7 @@ device: cpu
 dtype: float32
 seed: ${seed}
 update: null
+compile: null           # torch.compile the rollout and costs (MPPI only; ~50 s per new shape)
 svgd_steps: null        # M, SVGD steps per timestep
 svgd_step_size: null    # ε
 likelihood_scale: null  # α of the driving term

@@ -1,0 +1,35 @@
+"""MPPI with ``compile=True``: one torch.compile'd rollout-and-cost program, equal to eager."""
+
+import pytest
+import torch
+
+from soppi_gym.core import MPPIConfig, MPPIPlanner, SOPPIConfig
+from soppi_gym.core.soppi import SOPPIPlanner
+from soppi_gym.envs.cartpole_swingup import cartpole_swingup_cost
+from soppi_gym.models import CartPoleDynamics
+
+CONFIG = {"num_samples": 32, "horizon": 6, "action_low": -10.0, "action_high": 10.0, "seed": 0}
+
+
+def test_compiled_mppi_equals_eager_and_reports_its_compile_time():
+    x0 = torch.tensor([0.1, 0.5, 2.0, 1.0])
+    plans = {}
+    for compiled in (False, True):
+        planner = MPPIPlanner(MPPIConfig(compile=compiled, **CONFIG), CartPoleDynamics(), cartpole_swingup_cost())
+        state = planner.initial_state()
+        actions = []
+        for _ in range(3):
+            action, state = planner.plan(x0, state)
+            actions.append(action)
+        plans[compiled] = (torch.stack(actions), state.last.costs, planner)
+    torch.testing.assert_close(plans[True][1], plans[False][1], rtol=1e-5, atol=1e-3)
+    torch.testing.assert_close(plans[True][0], plans[False][0], rtol=1e-4, atol=1e-4)
+    seconds = plans[True][2].compile_seconds
+    assert list(seconds) == [(32, 6, 1)] and seconds[(32, 6, 1)] > 0  # compiled once for the one shape
+
+
+def test_compile_is_mppi_only_and_checked():
+    with pytest.raises(ValueError, match="MPPI only"):
+        SOPPIPlanner(SOPPIConfig(compile=True, **CONFIG), CartPoleDynamics(), cartpole_swingup_cost())
+    with pytest.raises(ValueError, match="compile must be"):
+        MPPIConfig(compile="yes")
