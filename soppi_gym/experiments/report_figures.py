@@ -34,6 +34,14 @@ def _save(plt: Any, fig: Any, path: Path, dpi: int) -> Path:
     return path
 
 
+def _band(ax: Any, t: np.ndarray, values: np.ndarray, label: str, color: str, style: str = "-",
+          alpha: float = 0.08, lw: float = 1.2) -> None:
+    # mean over seeds (axis 0) and a ± std band, floored at 0 (the series are magnitudes)
+    mean, std = values.mean(0), values.std(0)
+    ax.plot(t, mean, label=label, lw=lw, color=color, ls=style)
+    ax.fill_between(t, np.maximum(mean - std, 0), mean + std, color=color, alpha=alpha, lw=0)
+
+
 def _cartpole_states(run: dict[str, Any]) -> np.ndarray | None:
     # only the cart-pole task's states are [x, x_dot, θ, θ_dot] (InvertedPendulum's 4 are [x, θ, ...])
     if (run.get("config", {}).get("env") or {}).get("metrics") != "cartpole":
@@ -66,9 +74,7 @@ def plot_response_bands(rows: Sequence[Any], path: Path) -> Path | None:
         style = styles[ks.index(row.num_samples or 0) % len(styles)]
         # |x| and |θ|, so that runs to either side average instead of cancelling
         for ax, series in ((ax_x, np.abs(stack[:, :, 0])), (ax_theta, np.abs(wrap_angle_np(stack[:, :, 2])))):
-            mean, std = series.mean(0), series.std(0)
-            ax.plot(t, mean, label=f"{row.label} (n={len(stack)})", lw=1.2, color=color, ls=style)
-            ax.fill_between(t, np.maximum(mean - std, 0), mean + std, color=color, alpha=0.08, lw=0)
+            _band(ax, t, series, f"{row.label} (n={len(stack)})", color, style)
     ax_theta.axhline(0.1 * math.pi, color="grey", lw=0.8, ls="--")
     ax_x.set_ylabel("|x| (m)")
     ax_theta.set_ylabel("|θ| (rad, 0 = upright)")
@@ -203,9 +209,7 @@ def plot_pendulum_bands(rows: Sequence[Any], path: Path) -> Path | None:
     for index, (row, stack, dt) in enumerate(data):
         t = np.arange(1, stack.shape[1] + 1) * dt
         for ax, values in ((ax_theta, np.abs(stack[:, :, 1])), (ax_x, np.abs(stack[:, :, 0]))):
-            mean, std = values.mean(0), values.std(0)
-            ax.plot(t, mean, lw=1.0, color=f"C{index % 10}", label=f"{row.label} (n={len(stack)})")
-            ax.fill_between(t, np.maximum(mean - std, 0), mean + std, color=f"C{index % 10}", alpha=0.12, lw=0)
+            _band(ax, t, values, f"{row.label} (n={len(stack)})", f"C{index % 10}", alpha=0.12, lw=1.0)
     ax_theta.axhline(0.2, color="grey", lw=0.8, ls="--")
     ax_theta.set_ylabel("|hinge angle| (rad)")
     ax_x.set_ylabel("|slider| (m)")
