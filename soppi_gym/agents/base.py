@@ -47,6 +47,13 @@ class MPCAgent:
         gradient_weights: with ``gradients="learned"``, the weights file of a learned model
             (``python -m soppi_gym.train_dynamics``).
         nthread: threads of the MuJoCo rollouts (default: the CPU cores available).
+        reference: a reference policy the plan tracks (see :mod:`soppi_gym.agents.reference`): a path to
+            an SB3 model ``.zip`` (its VecNormalize statistics next to it), an SB3 model or
+            :class:`~soppi_gym.agents.sb3.SB3Agent`, or a function ``observation -> action``. Each step
+            it is rolled forward from the current state, the cost gains ``reference_weight·‖u_t −
+            u_ref,t‖²`` and the plan's last action becomes the reference's. None: the task's default
+            (the walker envs: the shipped PPO gait; others: none); False: no reference.
+        reference_weight: R of the tracking term (None: the task's, else 0.1).
         config: a complete config object; otherwise one is built from the task's defaults and
             ``hyperparameters``.
         observation_space: needed when ``env`` is None to check observations (default: a state [nx]).
@@ -68,6 +75,8 @@ class MPCAgent:
         gradients: str | Dynamics | None = None,
         gradient_weights: str | None = None,
         nthread: int | None = None,
+        reference: Any = None,
+        reference_weight: float | None = None,
         config: PlannerConfig | None = None,
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
@@ -87,6 +96,12 @@ class MPCAgent:
         self.cost = cost if cost is not None else task.cost
         self.state_from_observation = task.state_from_observation if task is not None else np.asarray
         self.state_from_env = task.state_from_env if task is not None and model is None else None
+        self.reference = self._make_reference(reference, reference_weight, task)
+        if self.reference is not None:
+            self.cost = self.reference.wrap_cost(self.cost)
+        if gradients is None and task is not None and task.gradients is not None and model is None:
+            gradients = task.gradients
+            gradient_weights = gradient_weights if gradient_weights is not None else task.gradient_weights
         self.observation_space = observation_space or getattr(env, "observation_space", None)
         self.action_space = action_space or getattr(env, "action_space", None)
         if config is None:
@@ -112,6 +127,23 @@ class MPCAgent:
             raise ValueError(f"gradients must be one of {GRADIENT_SOURCES} or a model, got {gradients!r}")
         self.planner = self.planner_class(config, self.model, self.cost, **planner_kwargs)
         self._plan_states: list[PlanState] = []
+
+    @staticmethod
+    def _make_reference(reference: Any, weight: float | None, task: Any) -> Any:
+        from soppi_gym.agents.reference import ReferenceTracker
+
+        if reference is False or (isinstance(reference, str) and reference.lower() in ("none", "false")):
+            return None
+        if reference is None:
+            if task is None or task.reference is None:
+                return None
+            return task.reference() if weight is None else task.reference(weight=weight)
+        if task is not None and task.observation_from_state is not None:
+            observation = task.observation_from_state
+        else:
+            def observation(x: torch.Tensor) -> torch.Tensor:
+                return x
+        return ReferenceTracker(reference, observation, 0.1 if weight is None else weight)
 
     @staticmethod
     def uses_gradients(config: PlannerConfig) -> bool:
@@ -171,6 +203,8 @@ class MPCAgent:
                 x0 = np.asarray(self.state_from_env(i), dtype=np.float64)
             else:
                 x0 = np.asarray(self.state_from_observation(batch[i]), dtype=np.float64)
+            if self.reference is not None:
+                plans[i] = self.reference.prepare(torch.from_numpy(x0), plans[i], self.model, self.cost)
             action, plans[i] = self.planner.plan(torch.from_numpy(x0), plans[i])
             actions[i] = action.detach().cpu().numpy()
         if isinstance(self.action_space, spaces.Box):

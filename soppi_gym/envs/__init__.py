@@ -12,3 +12,10 @@ if "soppi_gym/CartPoleSwingUp-v0" not in registry:
         id="soppi_gym/CartPoleSwingUp-v0",
         entry_point="soppi_gym.envs.cartpole_swingup:CartPoleSwingUpEnv",
     )  # the env truncates itself after episode_seconds (10 s by default)
+
+if "soppi_gym/Walker2dStairs-v0" not in registry:
+    register(
+        id="soppi_gym/Walker2dStairs-v0",
+        entry_point="soppi_gym.envs.walker:Walker2dStairsEnv",
+        max_episode_steps=1000,
+    )

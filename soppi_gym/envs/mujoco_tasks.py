@@ -10,6 +10,7 @@ reward parameters (so ``gym.make("Hopper-v5", healthy_z_range=...)`` gets a matc
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,16 @@ from soppi_gym.envs.task import PlanningTask
 from soppi_gym.envs.wrappers import MujocoSimulator
 from soppi_gym.models.mujoco_rollout import MujocoDynamics
 
-__all__ = ["MUJOCO_COSTS", "MUJOCO_HYPERPARAMETERS", "SimulatorStateReader", "env_name", "mujoco_planning_task"]
+__all__ = [
+    "MUJOCO_COSTS",
+    "MUJOCO_HYPERPARAMETERS",
+    "SHIPPED_WALKER_DYNAMICS",
+    "WALKER_HYPERPARAMETERS",
+    "WALKER_REFERENCE_WEIGHT",
+    "SimulatorStateReader",
+    "env_name",
+    "mujoco_planning_task",
+]
 
 
 def env_name(env: Any) -> str | None:
@@ -52,12 +62,36 @@ def _locomotion_cost(env: Any) -> Cost:
     )
 
 
+def _walker_cost(env: Any) -> Cost:
+    from soppi_gym.costs.walker import WalkerCost
+
+    base = env.unwrapped
+    return WalkerCost(
+        dt=float(base.dt),
+        terrain=getattr(base, "terrain", None),
+        forward_weight=float(getattr(base, "_forward_reward_weight", 1.0)),
+        ctrl_cost_weight=float(getattr(base, "_ctrl_cost_weight", 1e-3)),
+        healthy_reward=float(getattr(base, "_healthy_reward", 1.0)),
+        healthy_z_range=tuple(getattr(base, "_healthy_z_range", (0.8, 2.0))),
+        healthy_angle_range=tuple(getattr(base, "_healthy_angle_range", (-1.0, 1.0))),
+    )
+
+
 MUJOCO_COSTS: dict[str, Callable[[Any], Cost]] = {
     "InvertedPendulum": _inverted_pendulum_cost,
     "Hopper": _locomotion_cost,
-    "Walker2d": _locomotion_cost,
+    "Walker2d": _walker_cost,
+    "Walker2dStairs": _walker_cost,
 }
 """Cost factories by env name (``env -> Cost``), reading the env's reward parameters."""
+
+WALKER_HYPERPARAMETERS: dict[str, Any] = {
+    "num_samples": 256, "horizon": 50, "noise_sigma": 0.3, "temperature": 1.0, "svgd_step_size": 0.005,
+}
+"""The walker task's planner defaults (H = 50 as in the paper; K reduced from its 1000 for 2 CPU cores)."""
+
+WALKER_REFERENCE_WEIGHT = 0.5
+"""R of the walker's reference-tracking term (the state terms' weights are ≫ R, as the paper asks)."""
 
 MUJOCO_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
     # σ and λ: MPPI's best of a 3 × 3 grid (σ ∈ {0.3, 0.5, 0.8}, λ ∈ {0.03, 0.1, 0.3}, seeds 0-1, 1000 steps);
@@ -66,10 +100,11 @@ MUJOCO_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
     # that is a fixed fraction of σ needs ε ∝ σ².
     "InvertedPendulum": {"num_samples": 256, "horizon": 30, "noise_sigma": 0.3, "temperature": 0.1,
                          "svgd_step_size": 0.005},
-    # untuned starting points (the walker task tunes its own)
+    # an untuned starting point
     "Hopper": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0, "svgd_step_size": 0.014},
-    "Walker2d": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0,
-                 "svgd_step_size": 0.014},
+    # the walker task (see WALKER_HYPERPARAMETERS' comment)
+    "Walker2d": WALKER_HYPERPARAMETERS,
+    "Walker2dStairs": WALKER_HYPERPARAMETERS,
 }
 """Planner defaults by env name (the agent's keywords override them)."""
 
@@ -117,10 +152,37 @@ def mujoco_planning_task(env: Any, cost: Cost | None = None, nthread: int | None
             )
         cost = MUJOCO_COSTS[name](envs[0])
     dynamics = MujocoDynamics(simulators[0].model, simulators[0].frame_skip, nthread)
-
-    return PlanningTask(
+    task = PlanningTask(
         dynamics=dynamics,
         cost=cost,
         hyperparameters=dict(MUJOCO_HYPERPARAMETERS.get(name, {})),
         state_from_env=SimulatorStateReader(simulators, dynamics),
     )
+    if name in ("Walker2d", "Walker2dStairs"):
+        _add_walker_defaults(task, envs[0])
+    return task
+
+
+SHIPPED_WALKER_DYNAMICS = Path(__file__).resolve().parent.parent / "assets" / "dynamics" / "walker2d.pt"
+"""The learned one-step model of Walker2d-v5 the walker task takes gradients from (see the README)."""
+
+
+def _add_walker_defaults(task: PlanningTask, env: Any) -> None:
+    """The walker task: the shipped PPO gait as reference, learned gradients from the shipped model."""
+    from functools import partial
+
+    from soppi_gym.agents.reference import ReferenceTracker, default_reference_path
+    from soppi_gym.envs.walker import walker_observation
+
+    base = env.unwrapped
+    skipped = 1 if getattr(base, "_exclude_current_positions_from_observation", True) else 0
+    task.observation_from_state = partial(walker_observation, nq=int(base.model.nq), skipped=skipped)
+    observation = task.observation_from_state
+
+    def shipped_reference(weight: float = WALKER_REFERENCE_WEIGHT) -> ReferenceTracker:
+        # loaded only when the agent uses the default (reference=None)
+        return ReferenceTracker(default_reference_path("walker2d"), observation, weight)
+
+    task.reference = shipped_reference
+    if SHIPPED_WALKER_DYNAMICS.is_file():
+        task.gradients, task.gradient_weights = "learned", str(SHIPPED_WALKER_DYNAMICS)

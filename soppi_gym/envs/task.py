@@ -36,6 +36,12 @@ class PlanningTask:
         state_from_env: when set, reads the true state ``x0`` [nx] of env ``index`` (of a vec env; 0 for a
             single env) from the simulator instead of the observation (MuJoCo envs, whose observations
             drop coordinates), and prepares the dynamics to roll out from it.
+        observation_from_state: maps planning states [B, nx] (torch) to the env's observations, for a
+            reference policy rolled forward in the model (None: the state is the observation).
+        reference: the task's default reference tracker
+            (:class:`~soppi_gym.agents.reference.ReferenceTracker`; the walker's PPO gait), or None.
+        gradients, gradient_weights: the task's default gradient source and learned-model weights
+            (the walker: ``"learned"`` with the shipped model), used when the agent is given none.
     """
 
     dynamics: Dynamics
@@ -43,6 +49,10 @@ class PlanningTask:
     state_from_observation: Callable[[np.ndarray], np.ndarray] = _identity
     hyperparameters: Mapping[str, Any] = field(default_factory=dict)
     state_from_env: Callable[[int], np.ndarray] | None = None
+    observation_from_state: Callable[[Any], Any] | None = None
+    reference: Any = None
+    gradients: str | None = None
+    gradient_weights: str | None = None
 
 
 @runtime_checkable

@@ -25,6 +25,7 @@ from soppi_gym.agents.sb3 import SB3Agent
 from soppi_gym.experiments.metrics import cartpole_metrics
 from soppi_gym.experiments.results import RESULT_FILE, load_result, write_json_atomic
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
+from soppi_gym.experiments.walker_metrics import walker_metrics
 
 __all__ = ["DISPLAY_NAMES", "TASK_METRICS", "agent_label", "build_agent", "make_env", "run_experiment"]
 
@@ -34,13 +35,13 @@ DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "stein_mpc": "Stein MPC", "sv
 """How reports name each agent."""
 
 _NOT_HYPERPARAMETERS = ("name", "label")
-_AGENT_KEYS = ("gradients", "gradient_weights", "nthread")  # agent keywords that are not planner fields
+_AGENT_KEYS = ("gradients", "gradient_weights", "nthread", "reference", "reference_weight")  # not planner fields
 _SB3_KEYS = ("path", "algo", "vecnormalize", "deterministic", "device", "seed")
 _FIRST_ACTION_STEPS = (0, 25, 50, 100)  # t = 0, 0.5, 1, 2 s at dt = 0.02
 _FIRST_ACTION_SAMPLES = 1000
 
 
-def _cartpole_task_metrics(episode: EpisodeResult) -> dict[str, float | None]:
+def _cartpole_task_metrics(episode: EpisodeResult, env: Any = None) -> dict[str, float | None]:
     m = cartpole_metrics(episode.states, episode.dt)
     return {
         "mse_x": m["mse_x"],
@@ -53,23 +54,32 @@ def _cartpole_task_metrics(episode: EpisodeResult) -> dict[str, float | None]:
     }
 
 
-def _return_metrics(episode: EpisodeResult) -> dict[str, float | None]:
+def _return_metrics(episode: EpisodeResult, env: Any = None) -> dict[str, float | None]:
     return {"return": episode.total_reward, "length": float(len(episode.actions))}
 
 
-def _pendulum_metrics(episode: EpisodeResult) -> dict[str, float | None]:
+def _pendulum_metrics(episode: EpisodeResult, env: Any = None) -> dict[str, float | None]:
     # InvertedPendulum-v5: states are [slider, hinge, slider_vel, hinge_vel]; the env ends at |hinge| > 0.2
     slider, hinge = episode.states[1:, 0], episode.states[1:, 1]
     return {**_return_metrics(episode), "rms_angle": float(np.sqrt(np.mean(hinge**2))),
             "max_angle": float(np.max(np.abs(hinge))), "rms_slider": float(np.sqrt(np.mean(slider**2)))}
 
 
-TASK_METRICS: dict[str, Callable[[EpisodeResult], dict[str, float | None]]] = {
+def _walker_task_metrics(episode: EpisodeResult, env: Any = None) -> dict[str, float | None]:
+    # Walker2d(-Stairs): walking time (the paper's), distance, stairs climbed; heights above the terrain
+    terrain = getattr(getattr(env, "unwrapped", None), "terrain", None)
+    return {**_return_metrics(episode),
+            **walker_metrics(episode.states, episode.dt, terrain, terminated=episode.terminated)}
+
+
+TASK_METRICS: dict[str, Callable[..., dict[str, float | None]]] = {
     "cartpole": _cartpole_task_metrics,
     "return": _return_metrics,
     "pendulum": _pendulum_metrics,
+    "walker": _walker_task_metrics,
 }
-"""The env config's ``metrics`` names one of these; every run also gets ``ms_per_step``."""
+"""The env config's ``metrics`` names one of these, ``metrics(episode, env)``; every run also gets
+``ms_per_step``."""
 
 
 def _planner_fields(name: str) -> list[str]:
@@ -238,8 +248,8 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     started = time.time()
     episode = run_episode(recorder, env, max_steps=episode_steps, seed=seed,
                           progress=f"{label} seed={seed}" if config.get("progress", True) else False)
+    metrics = TASK_METRICS[metric_name](episode, env)
     env.close()
-    metrics = TASK_METRICS[metric_name](episode)
     metrics["ms_per_step"] = float(np.mean(episode.plan_seconds) * 1e3) if len(episode.plan_seconds) else math.nan
     record = {
         "status": "complete",

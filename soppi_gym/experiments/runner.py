@@ -16,7 +16,8 @@ __all__ = ["EpisodeResult", "run_episode"]
 class EpisodeResult:
     """One episode. Shapes: ``states`` [N + 1, nx] (the initial state first), ``actions`` [N, nu],
     ``rewards`` [N], ``plan_seconds`` [N] (wall time of each ``predict``); ``dt`` is the env step;
-    ``extras`` maps each scalar diagnostic of ``agent.last_diagnostics.extras`` to its values per step [N]."""
+    ``extras`` maps each scalar diagnostic of ``agent.last_diagnostics.extras`` to its values per step [N];
+    ``terminated`` says whether the env ended the episode (a fall, not a time limit)."""
 
     states: np.ndarray
     actions: np.ndarray
@@ -24,6 +25,7 @@ class EpisodeResult:
     plan_seconds: np.ndarray
     dt: float
     extras: dict[str, np.ndarray] = field(default_factory=dict)
+    terminated: bool = False
 
     @property
     def times(self) -> np.ndarray:
@@ -70,7 +72,7 @@ def run_episode(
     states, actions, rewards, seconds = [_true_state(env, observation)], [], [], []
     extras: dict[str, list[float]] = {}
     bar = tqdm(total=limit, desc=progress if isinstance(progress, str) else None, disable=not progress, leave=False)
-    start = True
+    start, terminated = True, False
     while max_steps is None or len(actions) < max_steps:
         tic = time.perf_counter()
         action, _ = agent.predict(observation, episode_start=np.array([start]) if start else None)
@@ -89,4 +91,4 @@ def run_episode(
             break
     bar.close()
     return EpisodeResult(np.array(states), np.array(actions), np.array(rewards), np.array(seconds), dt,
-                         {key: np.array(values) for key, values in extras.items()})
+                         {key: np.array(values) for key, values in extras.items()}, bool(terminated))

@@ -21,3 +21,5 @@ bandwidth: null
 gradients: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
 gradient_weights: null  # the learned model's weights file (gradients=learned)
 nthread: null           # MuJoCo rollout threads (null: the CPU cores)
+reference: null         # reference policy the plan tracks: an SB3 .zip path, or false (null: the task's; walker: the shipped PPO)
+reference_weight: null  # R of the tracking term (null: the task's, else 0.1)
