@@ -243,7 +243,11 @@ def test_walking_time_on_synthetic_traces():
     trace = np.array([1.20, 1.25, 1.20, 1.26, 1.21, 1.24, 1.15, 1.05, 0.95, 0.7, 0.5])
     assert walking_time(trace, dt) == pytest.approx(0.5)
     assert walking_time(np.array([1.3, 1.1, 0.9]), dt) == pytest.approx(0.0)  # falling from the start: peak at 0
-    assert walking_time(np.array([0.9, 1.2]), dt) == 0.0
+    assert walking_time(np.array([0.9, 0.8]), dt) == 0.0
+    # a dip below 1 m that the walker recovers from is not a fall (the PPO gait's start)
+    dip = np.array([1.2, 1.1, 0.97, 0.96, 1.05, 1.2, 1.3, 1.2, 1.25])
+    assert walking_time(dip, dt) == pytest.approx(0.8)
+    assert walking_time(np.concatenate((dip, [1.1, 0.9, 0.7])), dt) == pytest.approx(0.8)  # peak at 8
     # the env ended the episode (a fall by pitch) with the torso still above 1 m
     assert walking_time(np.array([1.2, 1.3, 1.2, 1.25, 1.1]), dt, terminated=True) == pytest.approx(0.3)
     with pytest.raises(ValueError, match="dt"):

@@ -126,6 +126,9 @@ class Walker2dStairsEnv(Walker2dEnv):
         **kwargs: Walker2d-v5's constructor arguments (``healthy_z_range`` is measured above the terrain).
     """
 
+    compatible_model_env_ids = ("Walker2d-v5",)
+    """Learned one-step models of flat-ground Walker2d-v5 are accepted here: the stairs are the unseen change."""
+
     def __init__(self, step_height: float = 0.05, step_depth: float = 0.5, num_steps: int = 6,
                  stairs_start: float = 2.0, **kwargs: Any) -> None:
         for name, value, low in (("step_height", step_height, 0.0), ("step_depth", step_depth, 0.05),

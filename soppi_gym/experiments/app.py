@@ -18,6 +18,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from omegaconf import OmegaConf
 
 import soppi_gym  # registers the envs
 from soppi_gym.agents import AGENTS
@@ -25,11 +26,24 @@ from soppi_gym.agents.sb3 import SB3Agent
 from soppi_gym.experiments.metrics import cartpole_metrics
 from soppi_gym.experiments.results import RESULT_FILE, load_result, write_json_atomic
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
-from soppi_gym.experiments.walker_metrics import walker_metrics
+from soppi_gym.experiments.walker_metrics import torso_heights, walker_metrics
 
 __all__ = ["DISPLAY_NAMES", "TASK_METRICS", "agent_label", "build_agent", "make_env", "run_experiment"]
 
 log = logging.getLogger(__name__)
+
+ASSETS = Path(soppi_gym.__file__).resolve().parent / "assets"
+"""The package's shipped files (reference gaits, learned models)."""
+
+
+def _asset_path(relative: str) -> str:
+    path = ASSETS / relative
+    if not path.exists():
+        raise ValueError(f"${{soppi_asset:{relative}}}: {path} is not in the package")
+    return str(path)
+
+
+OmegaConf.register_new_resolver("soppi_asset", _asset_path, replace=True)  # ${soppi_asset:reference/...}
 
 DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "stein_mpc": "Stein MPC", "svg_mppi": "SVG-MPPI", "sb3": "SB3"}
 """How reports name each agent."""
@@ -249,6 +263,9 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     episode = run_episode(recorder, env, max_steps=episode_steps, seed=seed,
                           progress=f"{label} seed={seed}" if config.get("progress", True) else False)
     metrics = TASK_METRICS[metric_name](episode, env)
+    extra_series = {}
+    if metric_name == "walker":  # the torso height above the terrain, for the report's figure
+        extra_series["torso_height"] = torso_heights(episode.states[1:], getattr(env.unwrapped, "terrain", None))
     env.close()
     metrics["ms_per_step"] = float(np.mean(episode.plan_seconds) * 1e3) if len(episode.plan_seconds) else math.nan
     record = {
@@ -270,6 +287,7 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
             "action": episode.actions,
             "cost": -episode.rewards,  # the envs' reward is minus the task cost
             "planner_ms": episode.plan_seconds * 1e3,
+            **extra_series,
         },
         "initial_state": episode.states[0],
         "first_actions": recorder.first_actions,

@@ -23,6 +23,7 @@ from soppi_gym.experiments.results import find_results, load_result
 
 __all__ = [
     "HIGHER_IS_BETTER",
+    "MEDIAN_METRICS",
     "Row",
     "default_comparisons",
     "group_runs",
@@ -32,8 +33,11 @@ __all__ = [
     "write_report",
 ]
 
-HIGHER_IS_BETTER = frozenset({"return", "length", "walking_time", "distance"})
+HIGHER_IS_BETTER = frozenset({"return", "length", "walking_time", "distance", "mean_speed", "stairs_climbed"})
 """Metrics where larger is better; every other metric is an error, a time or a cost (lower is better)."""
+
+MEDIAN_METRICS = frozenset({"walking_time"})
+"""Metrics whose summary cell also gives the median (the paper's walker table)."""
 
 _CARTPOLE_ORDER = ("mse_x", "ts_x_0.25", "ts_x_0.5", "mse_theta", "ts_theta_2", "ts_theta_5", "ts_theta_10",
                    "ms_per_step")
@@ -227,9 +231,12 @@ def summary_table(rows: Sequence[Row], metrics: Sequence[str]) -> list[str]:
             values = list(row.values(metric).values())
             if len(values) < len(row.runs):
                 missing.append(f"{metric}: {len(row.runs) - len(values)}")
-            cells.append("–" if not values else (
+            cell = "–" if not values else (
                 f"{_format(float(np.mean(values)))} ± {_format(float(np.std(values, ddof=1)))}" if len(values) > 1
-                else _format(values[0])))
+                else _format(values[0]))
+            if values and metric in MEDIAN_METRICS:
+                cell += f" (median {_format(float(np.median(values)))})"
+            cells.append(cell)
         lines.append(f"| {row.label} | {len(row.runs)} | " + " | ".join(cells) + f" | {'; '.join(missing) or '0'} |")
     return lines
 

@@ -13,7 +13,8 @@ import numpy as np
 
 from soppi_gym.experiments.metrics import wrap_angle_np
 
-__all__ = ["draw_figures", "plot_first_actions", "plot_metric_vs_samples", "plot_pendulum_bands", "plot_response_bands"]
+__all__ = ["draw_figures", "plot_first_actions", "plot_metric_vs_samples", "plot_pendulum_bands", "plot_response_bands",
+           "plot_walker_heights"]
 
 _VS_K_METRICS = ("mse_theta", "ts_theta_5", "ts_theta_10", "mse_x", "return", "walking_time")
 
@@ -221,11 +222,40 @@ def plot_pendulum_bands(rows: Sequence[Any], path: Path) -> Path | None:
     return _save(plt, fig, path, dpi=110)
 
 
+def plot_walker_heights(rows: Sequence[Any], path: Path) -> Path | None:
+    """Walker runs (``metrics: walker``): torso height above the terrain over time, one panel per row, one
+    line per seed, with the 1 m fall height of the walking-time metric. None if there are no such runs."""
+    data = []
+    for row in rows:
+        runs = [r for r in row.runs if (r.get("config", {}).get("env") or {}).get("metrics") == "walker"]
+        series = [(np.asarray(r["series"]["torso_height"], dtype=np.float64), float(r.get("dt", 0.008)), r)
+                  for r in runs if "torso_height" in r.get("series", {})]
+        if series:
+            data.append((row, series))
+    if not data:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(data), 1, figsize=(9, 1.9 * len(data) + 0.6), sharex=True, squeeze=False)
+    for ax, (row, series) in zip(axes[:, 0], data, strict=True):
+        for index, (height, dt, run) in enumerate(series):
+            ax.plot(np.arange(1, len(height) + 1) * dt, height, lw=0.8, color=f"C{index % 10}",
+                    label=f"seed {run.get('seed')}")
+        ax.axhline(1.0, color="grey", lw=0.8, ls="--")
+        ax.set_ylabel("torso (m)")
+        ax.set_title(row.label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle("Walker: torso height above the terrain (dashed: the 1 m fall height of walking time)", fontsize=9)
+    fig.tight_layout()
+    return _save(plt, fig, path, dpi=100)
+
+
 def draw_figures(rows: Sequence[Any], root: Path) -> list[Path]:
     """Every figure that applies to these rows, written into ``root``; returns their paths."""
     written = []
     for name, draw in (("response.png", plot_response_bands), ("first_actions.png", plot_first_actions),
-                       ("metrics_vs_K.png", plot_metric_vs_samples), ("pendulum.png", plot_pendulum_bands)):
+                       ("metrics_vs_K.png", plot_metric_vs_samples), ("pendulum.png", plot_pendulum_bands),
+                       ("walker_height.png", plot_walker_heights)):
         path = draw(rows, root / name)
         if path is not None:
             written.append(path)

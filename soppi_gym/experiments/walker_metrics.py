@@ -1,8 +1,10 @@
 """The walker task's metrics: walking time (the paper's definition), distance, stairs climbed.
 
-*Walking time* is the time of the last peak of torso height before the torso first falls below
-``threshold`` (1 m) above the terrain; an episode in which it never falls (and that the env did not end
-with a fall) walks for its whole duration. A fall without any earlier peak walks 0 s.
+*Walking time* is the time of the last peak of torso height before the torso falls below ``threshold``
+(1 m) above the terrain, the paper's definition. A *fall* is a drop below the threshold that the walker
+does not recover from (the torso stays below it until the episode ends, or the env ends the episode):
+the PPO gait's brief crouch to 0.96 m in its first half second, after which it runs on for 25 m, is not a
+fall. An episode without a fall walks for its whole duration; a fall without an earlier peak walks 0 s.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["WALKER_METRIC_NAMES", "walker_metrics", "walking_time"]
+__all__ = ["WALKER_METRIC_NAMES", "torso_heights", "walker_metrics", "walking_time"]
 
 WALKER_METRIC_NAMES = ("walking_time", "fell", "distance", "mean_speed", "stairs_climbed")
 """The columns of the walker table."""
@@ -27,6 +29,8 @@ def walking_time(heights: np.ndarray, dt: float, threshold: float = 1.0, termina
         terminated: the env ended the episode early (unhealthy); the last sample then counts as the fall
             even when the torso stayed above ``threshold`` (a fall by pitch).
 
+    The fall is the first sample of the final stretch below ``threshold`` when the trace ends below it.
+
     Returns:
         seconds: the time of the last local maximum before the fall, or the trace's duration
         ``N·dt`` when there is no fall.
@@ -36,10 +40,10 @@ def walking_time(heights: np.ndarray, dt: float, threshold: float = 1.0, termina
     h = np.asarray(heights, dtype=np.float64).reshape(-1)
     if h.size == 0:
         raise ValueError("heights must not be empty")
-    below = np.flatnonzero(h < threshold)
-    if below.size:
-        fall = int(below[0])
-    elif terminated:
+    above = np.flatnonzero(h >= threshold)
+    if h[-1] < threshold:  # down at the end: the fall began after the last sample above the threshold
+        fall = int(above[-1]) + 1 if above.size else 0
+    elif terminated:  # ended by the env (e.g. pitch) while still above the threshold
         fall = h.size - 1
     else:
         return (h.size - 1) * dt
@@ -51,6 +55,15 @@ def walking_time(heights: np.ndarray, dt: float, threshold: float = 1.0, termina
     if h[0] > h[1 if h.size > 1 else 0]:
         peaks = np.concatenate(([0], peaks))
     return float(peaks[-1] * dt) if peaks.size else 0.0
+
+
+def torso_heights(states: np.ndarray, terrain: Any = None) -> np.ndarray:
+    """Torso height above the terrain under it for ``[qpos, qvel]`` rows [N, nx] -> [N]."""
+    states = np.asarray(states, dtype=np.float64)
+    x, z = states[:, 0], states[:, 1]
+    if terrain is None:
+        return z.copy()
+    return z - np.array([terrain.height_at(float(v)) for v in x])
 
 
 def walker_metrics(states: np.ndarray, dt: float, terrain: Any = None, terminated: bool = False,
@@ -65,12 +78,12 @@ def walker_metrics(states: np.ndarray, dt: float, terrain: Any = None, terminate
         threshold: the fall height (m).
     """
     states = np.asarray(states, dtype=np.float64)
-    x, z = states[:, 0], states[:, 1]
-    ground = np.array([terrain.height_at(float(v)) for v in x]) if terrain is not None else np.zeros_like(x)
-    heights = z - ground
+    x = states[:, 0]
+    heights = torso_heights(states, terrain)
+    ground = states[:, 1] - heights
     walked = walking_time(heights, dt, threshold, terminated)
     end = min(round(walked / dt), len(x) - 1)
-    fell = bool((heights < threshold).any() or terminated)
+    fell = bool(heights[-1] < threshold or terminated)
     distance = float(x[end] - x[0])
     step = getattr(terrain, "step_height", 0.0) or 0.0
     climbed = float(np.round(ground[: end + 1].max() / step)) if step > 0 else 0.0

@@ -24,9 +24,12 @@ GRADIENT_SOURCES = ("autograd", "finite_difference", "learned")
 """The names ``gradients=`` accepts."""
 
 
-def _env_id(env: Any) -> str | None:
+def _env_ids(env: Any) -> tuple[str, ...] | None:
+    # the env's id and the ids whose learned models it accepts (the stairs accept Walker2d-v5's)
     spec = getattr(env, "spec", None) or getattr(getattr(env, "unwrapped", None), "spec", None)
-    return None if spec is None else spec.id
+    if spec is None:
+        return None
+    return (spec.id, *getattr(getattr(env, "unwrapped", env), "compatible_model_env_ids", ()))
 
 
 def resolve_gradient_model(
@@ -75,6 +78,6 @@ def resolve_gradient_model(
             raise ValueError(
                 "gradients='learned' needs gradient_weights= (a file from python -m soppi_gym.train_dynamics env=...)"
             )
-        learned = RecurrentDynamicsModel.load(weights, nx=model.nx, nu=model.nu, env_id=_env_id(env))
+        learned = RecurrentDynamicsModel.load(weights, nx=model.nx, nu=model.nu, env_id=_env_ids(env))
         return SurrogateGradientDynamics(model, learned.to(config.device))
     raise ValueError(f"gradients must be one of {GRADIENT_SOURCES} or a differentiable model, got {gradients!r}")

@@ -139,13 +139,14 @@ class RecurrentDynamicsModel(nn.Module):
 
     @classmethod
     def load(
-        cls, path: str | Path, nx: int | None = None, nu: int | None = None, env_id: str | None = None
+        cls, path: str | Path, nx: int | None = None, nu: int | None = None,
+        env_id: str | tuple[str, ...] | None = None,
     ) -> RecurrentDynamicsModel:
         """Load a file written by :meth:`save` (``torch.load(weights_only=True)``), in eval mode.
 
         Args:
             path: the weights file.
-            nx, nu, env_id: when given, the file must match them.
+            nx, nu, env_id: when given, the file must match them (``env_id`` may be a tuple of accepted ids).
 
         Raises:
             WeightsError: naming the file and what is wrong (missing, corrupt, another format, a
@@ -161,8 +162,11 @@ class RecurrentDynamicsModel(nn.Module):
         meta = payload.get("metadata") if isinstance(payload, dict) else None
         if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
             raise WeightsError(f"weights file {path} is not a {_FORMAT} file (metadata: {meta!r})")
+        accepted_ids = (env_id,) if isinstance(env_id, str) else env_id
         for name, expected in (("nx", nx), ("nu", nu), ("env_id", env_id)):
-            if expected is not None and meta.get(name) is not None and meta[name] != expected:
+            matches = meta.get(name) in accepted_ids if name == "env_id" and expected is not None \
+                else meta.get(name) == expected
+            if expected is not None and meta.get(name) is not None and not matches:
                 raise WeightsError(
                     f"weights file {path} was trained for {name}={meta[name]!r}, but this task has {name}={expected!r}"
                 )

@@ -1,0 +1,90 @@
+"""``python -m soppi_gym.experiments.render RESULT.json --out strip.png``: a PNG strip of frames of a
+recorded MuJoCo run, rendered headless (``MUJOCO_GL=egl``) from the simulator states in its
+``result.json`` (no replanning: the recorded ``[qpos, qvel]`` are set and drawn).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["main", "render_states", "save_strip"]
+
+
+def render_states(env_config: dict[str, Any], states: np.ndarray, indices: list[int], width: int = 320,
+                  height: int = 240) -> list[np.ndarray]:
+    """RGB frames [height, width, 3] of ``states[i]`` ([qpos, qvel] rows) for each ``i`` in ``indices``."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import mujoco
+
+    from soppi_gym.experiments.app import make_env
+
+    config = {**env_config, "kwargs": {**(env_config.get("kwargs") or {}), "render_mode": "rgb_array",
+                                       "width": width, "height": height}}
+    env = make_env(config)
+    env.reset(seed=0)
+    base = env.unwrapped
+    nq, nv = base.model.nq, base.model.nv
+    frames = []
+    for i in indices:
+        base.data.qpos[:] = states[i][:nq]
+        base.data.qvel[:] = states[i][nq : nq + nv]
+        mujoco.mj_forward(base.model, base.data)
+        frames.append(np.asarray(env.render()).copy())
+    env.close()
+    return frames
+
+
+def save_strip(frames: list[np.ndarray], times: list[float], path: str | Path, title: str = "") -> Path:
+    """The frames side by side with their times (matplotlib PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(frames), figsize=(2.2 * len(frames), 2.2), squeeze=False)
+    for ax, frame, t in zip(axes[0], frames, times, strict=True):
+        ax.imshow(frame)
+        ax.set_title(f"t = {t:.1f} s", fontsize=9)
+        ax.axis("off")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> Path:
+    """CLI: ``RESULT.json [--out PATH] [--frames N] [--until SECONDS]``."""
+    from soppi_gym.experiments.results import load_result
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("result", help="a run's result.json (a MuJoCo env)")
+    parser.add_argument("--out", default=None, help="the PNG (default: strip.png next to the result)")
+    parser.add_argument("--frames", type=int, default=6, help="number of frames (default 6)")
+    parser.add_argument("--until", type=float, default=None, help="last frame time in seconds (default: the end)")
+    args = parser.parse_args(argv)
+    if args.frames < 1:
+        parser.error("--frames must be >= 1")
+    record = load_result(args.result)
+    states = np.asarray(record["series"]["state"], dtype=np.float64)
+    dt = float(record["dt"])
+    last = len(states) - 1 if args.until is None else min(len(states) - 1, int(args.until / dt))
+    indices = sorted({round(v) for v in np.linspace(0, last, args.frames)})
+    frames = render_states(record["config"]["env"], states, indices)
+    out = Path(args.out) if args.out else Path(args.result).with_name("strip.png")
+    title = f"{record['label']}, {record['config']['env']['name']}, seed {record['seed']}"
+    path = save_strip(frames, [(i + 1) * dt for i in indices], out, title)
+    print(f"wrote {path}")
+    return path
+
+
+if __name__ == "__main__":
+    main()
