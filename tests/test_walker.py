@@ -277,3 +277,18 @@ def test_short_walker_run_through_the_cli(tmp_path, env_name):
     metrics = record["metrics"]
     assert record["status"] == "complete" and len(record["series"]["action"]) == 20
     assert 0 < metrics["walking_time"] <= 20 * 0.008 + 1e-9 and metrics["distance"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not SHIPPED_REFERENCE.is_file() or not SHIPPED_WALKER_DYNAMICS.is_file(),
+                    reason="shipped walker files not installed")
+@pytest.mark.parametrize("agent_class", [MPPIAgent, SOPPIAgent])
+def test_planners_walk_300_steps_without_falling(agent_class):
+    # the tuning run's size (K=64, H=50, seed 100): ~1.5 min (MPPI) / ~4 min (SOPPI) on one core
+    from soppi_gym.experiments.runner import run_episode
+
+    env = gym.make("Walker2d-v5")
+    agent = agent_class(env, num_samples=64, horizon=50, nthread=1)
+    episode = run_episode(agent, env, max_steps=300, seed=100)
+    metrics = walker_metrics(episode.states, episode.dt, None, episode.terminated)
+    assert len(episode.actions) == 300 and metrics["fell"] == 0.0 and metrics["distance"] > 1.0

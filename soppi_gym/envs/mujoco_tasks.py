@@ -86,9 +86,13 @@ MUJOCO_COSTS: dict[str, Callable[[Any], Cost]] = {
 """Cost factories by env name (``env -> Cost``), reading the env's reward parameters."""
 
 WALKER_HYPERPARAMETERS: dict[str, Any] = {
-    "num_samples": 256, "horizon": 50, "noise_sigma": 0.3, "temperature": 1.0, "svgd_step_size": 0.005,
+    "num_samples": 256, "horizon": 50, "noise_sigma": 0.3, "temperature": 1.0, "svgd_step_size": 0.1,
 }
-"""The walker task's planner defaults (H = 50 as in the paper; K reduced from its 1000 for 2 CPU cores)."""
+"""The walker task's planner defaults (H = 50 as in the paper; K reduced from its 1000 for 2 CPU cores).
+
+Tuned with ``+experiment=tune_walker`` (K=64, seed 100, 300 steps; every setting walked all 300 steps, so the
+distance decided): MPPI σ ∈ {0.2, 0.3, 0.5} → 3.66, 3.91, 3.79 m; SOPPI ε ∈ {0.1, 0.5, 2} at σ=0.3 →
+3.79, 2.74, 2.00 m (SVGD moves of ~0.005, 0.03, 0.1 per step)."""
 
 WALKER_REFERENCE_WEIGHT = 0.5
 """R of the walker's reference-tracking term (the state terms' weights are ≫ R, as the paper asks)."""
