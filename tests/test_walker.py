@@ -292,3 +292,17 @@ def test_planners_walk_300_steps_without_falling(agent_class):
     episode = run_episode(agent, env, max_steps=300, seed=100)
     metrics = walker_metrics(episode.states, episode.dt, None, episode.terminated)
     assert len(episode.actions) == 300 and metrics["fell"] == 0.0 and metrics["distance"] > 1.0
+
+
+def test_any_agent_takes_a_callable_reference_on_any_env():
+    # the cart-pole (an analytic torch model): a constant reference warm-starts the plan and is tracked
+    env = gym.make("soppi_gym/CartPoleSwingUp-v0")
+    agent = SOPPIAgent(env, reference=lambda obs: np.array([2.5]), reference_weight=0.3, num_samples=16,
+                       horizon=8)
+    obs, _ = env.reset(seed=0)
+    agent.predict(obs, episode_start=np.array([True]))
+    assert torch.equal(agent.reference.last_reference, torch.full((8, 1), 2.5))
+    assert agent.cost.weight == 0.3
+    plan = agent._plan_states[0]
+    prepared = agent.reference.prepare(torch.as_tensor(env.unwrapped.state), plan, agent.model, agent.cost)
+    assert prepared.nominal[-1].item() == 2.5 and torch.equal(prepared.nominal[:-1], plan.nominal[:-1])
