@@ -41,6 +41,7 @@ MEDIAN_METRICS = frozenset({"walking_time"})
 
 _CARTPOLE_ORDER = ("mse_x", "ts_x_0.25", "ts_x_0.5", "mse_theta", "ts_theta_2", "ts_theta_5", "ts_theta_10",
                    "ms_per_step")
+_WALKER_ORDER = ("walking_time", "fell", "distance", "mean_speed", "stairs_climbed", "return", "length")
 
 
 @dataclass
@@ -192,7 +193,10 @@ def default_comparisons(rows: Sequence[Row], across_k: bool = True) -> list[tupl
 
 def _metric_names(rows: Sequence[Row]) -> list[str]:
     names = list(dict.fromkeys(k for r in rows for run in r.runs for k in run["metrics"]))
-    ordered = [m for m in _CARTPOLE_ORDER if m in names]
+    if all(run["metrics"].get("stairs_climbed", 0) == 0 for r in rows for run in r.runs):
+        names = [m for m in names if m != "stairs_climbed"]  # flat ground
+    order = _WALKER_ORDER if "walking_time" in names else _CARTPOLE_ORDER
+    ordered = [m for m in order if m in names]
     return ordered + [m for m in names if m not in ordered]
 
 
@@ -223,8 +227,11 @@ def _better(metric: str, a: dict[int, float], b: dict[int, float]) -> tuple[floa
 
 def summary_table(rows: Sequence[Row], metrics: Sequence[str]) -> list[str]:
     """Markdown lines: one row per setting, ``mean ± std`` per metric, n, and runs that never settled."""
-    lines = ["| Run | n | " + " | ".join(metrics) + " | did not settle |",
-             "|---|---|" + "---|" * len(metrics) + "---|"]
+    # the "did not settle" column: settling times, or any metric missing from some runs
+    settling = any(m.startswith("ts_") for m in metrics) or any(
+        len(row.values(m)) < len(row.runs) for row in rows for m in metrics)
+    lines = ["| Run | n | " + " | ".join(metrics) + (" | did not settle |" if settling else " |"),
+             "|---|---|" + "---|" * len(metrics) + ("---|" if settling else "")]
     for row in rows:
         cells, missing = [], []
         for metric in metrics:
@@ -237,7 +244,8 @@ def summary_table(rows: Sequence[Row], metrics: Sequence[str]) -> list[str]:
             if values and metric in MEDIAN_METRICS:
                 cell += f" (median {_format(float(np.median(values)))})"
             cells.append(cell)
-        lines.append(f"| {row.label} | {len(row.runs)} | " + " | ".join(cells) + f" | {'; '.join(missing) or '0'} |")
+        tail = f" | {'; '.join(missing) or '0'} |" if settling else " |"
+        lines.append(f"| {row.label} | {len(row.runs)} | " + " | ".join(cells) + tail)
     return lines
 
 
@@ -317,9 +325,11 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
         comparisons = default_comparisons(rows, across_k=comparisons is None)
     metrics = _metric_names(rows)
     lines += ["", "## Results (mean ± std over seeds)", "", *summary_table(rows, metrics)]
-    lines += ["", "Settling times of runs that did not settle are left out of the mean and counted in the last "
-              "column. `ms_per_step` is the wall time of each `predict` during the sweep, on whatever load the "
-              "machine had (the benchmarks in `benchmarks/` time planners fairly, interleaved in one process).",
+    settling_note = ("Settling times of runs that did not settle are left out of the mean and counted in the last "
+                     "column. " if any(m.startswith("ts_") for m in metrics) else "")
+    lines += ["", settling_note + "`ms_per_step` is the wall time of each `predict` during the sweep, on "
+              "whatever load the machine had (the benchmarks in `benchmarks/` time planners fairly, interleaved in "
+              "one process).",
               "", "## Update rule and clamping per row", "", *_update_rules(rows)]
     if comparisons:
         lines += ["", "## Significance", "", "Welch: one-tailed Welch t-test over runs; paired: mean difference "

@@ -235,7 +235,8 @@ def plot_walker_heights(rows: Sequence[Any], path: Path) -> Path | None:
     if not data:
         return None
     plt = _pyplot()
-    fig, axes = plt.subplots(len(data), 1, figsize=(9, 1.9 * len(data) + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(data), 1, figsize=(9, 1.9 * len(data) + 0.6), sharex=True, sharey=True,
+                             squeeze=False)
     for ax, (row, series) in zip(axes[:, 0], data, strict=True):
         for index, (height, dt, run) in enumerate(series):
             ax.plot(np.arange(1, len(height) + 1) * dt, height, lw=0.8, color=f"C{index % 10}",
