@@ -128,7 +128,9 @@ def main() -> None:
     print()
     obs = env.unwrapped._get_obs()
     for n in threads:
-        agent = MPPIAgent(env, num_samples=K, horizon=H, nthread=n, noise_sigma=0.5, temperature=1.0)
+        # the planner alone: reference=False leaves out the walker task's reference rollout (2 trajectories)
+        agent = MPPIAgent(env, num_samples=K, horizon=H, nthread=n, noise_sigma=0.5, temperature=1.0,
+                          reference=False)
         agent.predict(obs)
         steps, bares = [], []
         for _ in range(args.repeats):
@@ -152,11 +154,12 @@ def main() -> None:
                                      env_id=ENV_ID)
     train_model(learned, collect_transitions(gym.make(ENV_ID), 2000, seed=0), epochs=2)
     n = max(threads)
-    mppi_agent = MPPIAgent(env, num_samples=K, horizon=H, nthread=n, noise_sigma=0.5, temperature=1.0)
+    mppi_agent = MPPIAgent(env, num_samples=K, horizon=H, nthread=n, noise_sigma=0.5, temperature=1.0,
+                           reference=False)
     mppi_ms = 1000 * timed(lambda: mppi_agent.predict(obs), args.repeats)
     for source, extra in (("finite_difference", {}), ("learned", {"gradients": learned})):
         agent = SOPPIAgent(env, num_samples=K, horizon=H, nthread=n, noise_sigma=0.5, temperature=1.0,
-                           **({"gradients": "finite_difference"} | extra))
+                           reference=False, **({"gradients": "finite_difference"} | extra))
         ms = 1000 * timed(lambda agent=agent: agent.predict(obs), max(1, args.repeats // 2))
         print(f"SOPPI M=1, gradients={source}, {n} thread(s): {ms:.0f} ms per control step "
               f"({ms / mppi_ms:.1f}x MPPI's {mppi_ms:.0f} ms)")
