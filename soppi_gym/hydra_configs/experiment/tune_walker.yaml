@@ -7,7 +7,6 @@ defaults:
   - override /env: walker2d
   - override /hydra/launcher: joblib
 name: tune_walker
-seed: 100
 episode_steps: 300
 progress: false
 agent:
@@ -18,3 +17,6 @@ hydra:
   mode: MULTIRUN
   launcher:
     n_jobs: 2
+  sweeper:
+    params:
+      seed: "100"          # the tuning seed (the evaluation uses 0-7)
