@@ -306,3 +306,22 @@ def test_any_agent_takes_a_callable_reference_on_any_env():
     plan = agent._plan_states[0]
     prepared = agent.reference.prepare(torch.as_tensor(env.unwrapped.state), plan, agent.model, agent.cost)
     assert prepared.nominal[-1].item() == 2.5 and torch.equal(prepared.nominal[:-1], plan.nominal[:-1])
+
+
+def test_render_strip_of_a_recorded_run(tmp_path):
+    from soppi_gym.experiments.render import main as render_main
+    from soppi_gym.experiments.results import write_json_atomic
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    env = gym.make("soppi_gym/Walker2dStairs-v0")
+    env.reset(seed=0)
+    states = [_state(env)]
+    for _ in range(5):
+        env.step(np.zeros(6))
+        states.append(_state(env))
+    record = {"status": "complete", "label": "zeros", "seed": 0, "dt": 0.008, "metrics": {},
+              "config": {"env": {"name": "walker2d_stairs", "id": "soppi_gym/Walker2dStairs-v0", "kwargs": None}},
+              "series": {"state": np.array(states[1:]).tolist()}}
+    write_json_atomic(tmp_path / "result.json", record)
+    path = render_main([str(tmp_path / "result.json"), "--frames", "3"])
+    assert path == tmp_path / "strip.png" and path.stat().st_size > 1000

@@ -16,16 +16,22 @@ __all__ = ["main", "render_states", "save_strip"]
 
 
 def render_states(env_config: dict[str, Any], states: np.ndarray, indices: list[int], width: int = 320,
-                  height: int = 240) -> list[np.ndarray]:
-    """RGB frames [height, width, 3] of ``states[i]`` ([qpos, qvel] rows) for each ``i`` in ``indices``."""
+                  height: int = 240, camera: str | None = "track") -> list[np.ndarray]:
+    """RGB frames [height, width, 3] of ``states[i]`` ([qpos, qvel] rows) for each ``i`` in ``indices``.
+
+    ``camera`` names a camera of the model (Walker2d's ``"track"`` follows the torso; Gymnasium's default
+    free camera stays put when the state is set directly); a model without it uses the env's default.
+    """
     os.environ.setdefault("MUJOCO_GL", "egl")
     import mujoco
 
     from soppi_gym.experiments.app import make_env
 
-    config = {**env_config, "kwargs": {**(env_config.get("kwargs") or {}), "render_mode": "rgb_array",
-                                       "width": width, "height": height}}
-    env = make_env(config)
+    kwargs = {**(env_config.get("kwargs") or {}), "render_mode": "rgb_array", "width": width, "height": height}
+    try:
+        env = make_env({**env_config, "kwargs": {"camera_name": camera, **kwargs} if camera else kwargs})
+    except (ValueError, TypeError):  # no such camera (or an env without camera_name)
+        env = make_env({**env_config, "kwargs": kwargs})
     env.reset(seed=0)
     base = env.unwrapped
     nq, nv = base.model.nq, base.model.nv
@@ -39,17 +45,17 @@ def render_states(env_config: dict[str, Any], states: np.ndarray, indices: list[
     return frames
 
 
-def save_strip(frames: list[np.ndarray], times: list[float], path: str | Path, title: str = "") -> Path:
-    """The frames side by side with their times (matplotlib PNG)."""
+def save_strip(frames: list[np.ndarray], captions: list[str], path: str | Path, title: str = "") -> Path:
+    """The frames side by side, each with its caption (matplotlib PNG)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(frames), figsize=(2.2 * len(frames), 2.2), squeeze=False)
-    for ax, frame, t in zip(axes[0], frames, times, strict=True):
+    for ax, frame, caption in zip(axes[0], frames, captions, strict=True):
         ax.imshow(frame)
-        ax.set_title(f"t = {t:.1f} s", fontsize=9)
+        ax.set_title(caption, fontsize=8)
         ax.axis("off")
     if title:
         fig.suptitle(title, fontsize=10)
@@ -81,7 +87,8 @@ def main(argv: list[str] | None = None) -> Path:
     frames = render_states(record["config"]["env"], states, indices)
     out = Path(args.out) if args.out else Path(args.result).with_name("strip.png")
     title = f"{record['label']}, {record['config']['env']['name']}, seed {record['seed']}"
-    path = save_strip(frames, [(i + 1) * dt for i in indices], out, title)
+    captions = [f"t = {(i + 1) * dt:.1f} s, x = {states[i][0]:.1f} m" for i in indices]
+    path = save_strip(frames, captions, out, title)
     print(f"wrote {path}")
     return path
 
