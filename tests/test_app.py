@@ -76,7 +76,8 @@ def test_agent_configs_list_every_hyperparameter():
     for name, agent_class in AGENTS.items():
         keys = set(yaml.safe_load((CONFIGS / "agent" / f"{name}.yaml").read_text()))
         fields = {f.name for f in dataclasses.fields(agent_class.config_class)}
-        agent_keys = {"nthread"} | ({"gradients", "gradient_weights"} if name != "mppi" else set())
+        agent_keys = {"nthread", "reference", "reference_weight"} | (
+            {"gradients", "gradient_weights"} if name != "mppi" else set())
         assert keys == fields | {"name", "label"} | agent_keys, name
 
 

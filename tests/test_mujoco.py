@@ -15,6 +15,7 @@ from soppi_gym import MPPIAgent, SOPPIAgent, SteinMPCAgent, SVGMPPIAgent, make_p
 from soppi_gym.core.gradients import AutogradGradient, FiniteDifferenceDynamics, SurrogateGradientDynamics
 from soppi_gym.core.rollout import rollout_costs
 from soppi_gym.costs import InvertedPendulumCost, LocomotionCost, as_cost
+from soppi_gym.costs.walker import WalkerCost
 from soppi_gym.envs.mujoco_tasks import MUJOCO_COSTS
 from soppi_gym.envs.wrappers import MujocoSimulator
 from soppi_gym.models import CartPoleDynamics, MujocoDynamics, MujocoRollout
@@ -154,12 +155,15 @@ def test_shipped_costs_rebuild_the_env_reward(env_id):
         if terminated or truncated:
             break
     x, x_next, u = (torch.from_numpy(np.asarray(a)) for a in (previous, states, actions))
-    rebuilt = cost.reward(x, x_next, u) if isinstance(cost, LocomotionCost) else cost.reward(x_next, u)
+    transition = getattr(cost, "uses_previous_state", False)  # Hopper's LocomotionCost, the WalkerCost
+    rebuilt = cost.reward(x, x_next, u) if transition else cost.reward(x_next, u)
     # exact up to the env's float32 arithmetic of its control cost (||a||² of a float32 action)
     np.testing.assert_allclose(rebuilt.numpy(), np.asarray(rewards), rtol=0, atol=1e-9)
     # with zero shaping the running cost is the negative reward, also through rollout_costs
     if isinstance(cost, LocomotionCost):
         cost.health_weight = 0.0
+    elif isinstance(cost, WalkerCost):
+        cost = WalkerCost(height_weight=0, angle_weight=0, feet_weight=0, health_weight=0)
     else:
         cost = InvertedPendulumCost(0.0, 0.0, 0.0, 0.0)
     total = rollout_costs(cost, x_next[None], u[None], x[0])

@@ -30,3 +30,11 @@ $PY -m soppi_gym +experiment=paper_walker agent=mppi agent.num_samples=160 'seed
   hydra.sweep.dir=$FLAT hydra.launcher.n_jobs=1
 $PY -m soppi_gym.report $FLAT --out results/paper_walker
 $PY -m soppi_gym.report $STAIRS --out results/paper_walker/stairs
+cat results/paper_walker/comparison.md >> results/paper_walker/report.md   # the hand-written reading
+# the strips of SOPPI's seed 0 on each terrain
+MUJOCO_GL=${MUJOCO_GL:-egl} $PY -m soppi_gym.experiments.render \
+  "$FLAT/agent.num_samples=64,agent=soppi,episode_steps=500,seed=0/result.json" \
+  --out results/paper_walker/soppi_walk.png --frames 7
+MUJOCO_GL=${MUJOCO_GL:-egl} $PY -m soppi_gym.experiments.render \
+  "$STAIRS/agent.num_samples=64,agent=soppi,env=walker2d_stairs,episode_steps=500,seed=0/result.json" \
+  --out results/paper_walker/soppi_stairs.png --frames 7

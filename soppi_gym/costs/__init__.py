@@ -15,12 +15,14 @@ from soppi_gym.costs.mujoco import (
     walker2d_forward,
 )
 from soppi_gym.costs.quadratic import QuadraticCost, wrap_angle
+from soppi_gym.costs.walker import WalkerCost
 
 __all__ = [
     "CallableCost",
     "InvertedPendulumCost",
     "LocomotionCost",
     "QuadraticCost",
+    "WalkerCost",
     "as_cost",
     "hopper_forward",
     "inverted_pendulum_balance",

@@ -307,8 +307,8 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
     out_dir.mkdir(parents=True, exist_ok=True)
     runs, problems = load_runs(root)
     rows = group_runs(runs)
-    names = sorted({str(run["config"].get("name")) for run in runs if run["config"].get("name")})
-    title = names[0] if len(names) == 1 and names[0] != "default" else root.name
+    names = sorted({str(run["config"].get("name")) for run in runs if run["config"].get("name")} - {"default"})
+    title = names[0] if len(names) == 1 else root.name  # (rows added by plain runs are named "default")
     lines = [f"# Report: {title}", "", f"{len(runs)} complete runs in {len(rows)} rows, from `{root}`."]
     if problems:
         lines += ["", f"Skipped {len(problems)} unusable record(s):", *[f"- {p}" for p in problems]]
