@@ -19,3 +19,10 @@ if "soppi_gym/Walker2dStairs-v0" not in registry:
         entry_point="soppi_gym.envs.walker:Walker2dStairsEnv",
         max_episode_steps=1000,
     )
+
+if "soppi_gym/PandaPush-v0" not in registry:
+    register(
+        id="soppi_gym/PandaPush-v0",
+        entry_point="soppi_gym.envs.panda_push:PandaPushEnv",
+        max_episode_steps=12,
+    )  # 12 pushes

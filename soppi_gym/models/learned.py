@@ -189,10 +189,13 @@ def collect_transitions(
     action_smoothing: float = 0.8,
     progress: bool = False,
 ) -> Transitions:
-    """Record ``num_steps`` transitions of the simulator state ``x = [qpos, qvel, act]``.
+    """Record ``num_steps`` transitions of the planning state: the env's own ``planning_state()`` (e.g.
+    the pushing task's block pose) when ``env.unwrapped`` has one, else the MuJoCo simulator state
+    ``x = [qpos, qvel, act]``.
 
     Args:
-        env: a Gymnasium MuJoCo env (its state is read through ``env.unwrapped``).
+        env: a Gymnasium env with ``unwrapped.planning_state()``, or a MuJoCo env (its state is read through
+            ``env.unwrapped``).
         num_steps: transitions to record (episodes restart when they end).
         policy: ``policy(observation, rng) -> action``; None: random actions, uniform in the action
             space and smoothed as ``a_t = s a_{t-1} + sqrt(1 - s²) ξ`` with ``s = action_smoothing``
@@ -209,7 +212,7 @@ def collect_transitions(
         raise ValueError(f"num_steps must be a positive integer, got {num_steps!r}")
     if not 0 <= action_smoothing < 1:
         raise ValueError(f"action_smoothing must be in [0, 1), got {action_smoothing!r}")
-    simulator = MujocoSimulator(env)
+    simulator = env.unwrapped if hasattr(env.unwrapped, "planning_state") else MujocoSimulator(env)
     rng = np.random.default_rng(seed)
     low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
     centre, half = (high + low) / 2, (high - low) / 2

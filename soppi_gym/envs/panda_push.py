@@ -1,0 +1,467 @@
+"""The paper's pushing task: a Franka Panda arm pushes a 0.1 m block on a table to a target pose.
+
+``soppi_gym/PandaPush-v0``. The scene is built with :class:`mujoco.MjSpec` around the Franka Panda model
+files shipped in the ``gymnasium-robotics`` package (read in place, never copied): a table, a block with a
+free joint, a green target marker without contacts, and a small capsule pusher added below the closed
+fingers. The arm carries gravity compensation and only the pusher touches the block.
+
+One env step is one push ``u = (p, φ, ℓ)``, executed by the arm:
+
+* ``p ∈ [−1, 1]``: the contact point along the block's lower edge (its −x face in the block frame),
+  from −0.05 m to +0.05 m along the face;
+* ``φ ∈ [−π/2, π/2]``: the push direction, rotated from the face's inward normal (the block's +x);
+* ``ℓ ∈ [0, 1]``: the push length past contact, as a fraction of ``max_push_length`` (0.1 m).
+
+The push primitive moves the pusher above a point ``approach_distance`` behind the contact point, descends
+to ``push_height``, pushes along the line by the approach distance plus ``ℓ · max_push_length``, retracts
+upwards and lets the block settle. A Cartesian controller drives the real arm: each control tick
+(``control_substeps`` physics steps) it integrates damped-least-squares differential inverse kinematics
+of the pusher tip (position, and the tip pointing down; yaw is free) along the path on a kinematic copy of
+the arm, and sends the joint targets to the Panda's position actuators.
+
+State, observation and reward: the block pose ``[x, y, θ]`` (world frame, metres, radians; θ the yaw,
+wrapped to (−π, π]) is the planning state; the observation is ``[x, y, θ, x*, y*, θ*]`` (block pose, then
+the target's). Reward = −(push cost of the pose after the push) (:func:`soppi_gym.costs.push.push_cost`).
+An action outside the bounds is clipped; ``info["action_clipped"]`` says so and ``info["action"]`` is
+what was executed. The episode terminates when the block leaves the workspace.
+
+Planning: :meth:`PandaPushEnv.planning_task` plans with the shipped learned recurrent model of the block
+pose after a push (``soppi_gym/assets/dynamics/panda_push.pt``, made by ``python -m
+soppi_gym.train_dynamics env=panda_push``), for rollouts and gradients, as in the paper; the simulator is
+the ground truth executed each step.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces, utils
+
+__all__ = [
+    "PANDA_PUSH_HYPERPARAMETERS",
+    "PUSH_ACTION_HIGH",
+    "PUSH_ACTION_LOW",
+    "SHIPPED_PUSH_DYNAMICS",
+    "REACH",
+    "PandaPushEnv",
+    "franka_assets_dir",
+]
+
+PUSH_ACTION_LOW = np.array([-1.0, -math.pi / 2, 0.0], dtype=np.float32)
+"""Lower bounds of ``(p, φ, ℓ)``."""
+PUSH_ACTION_HIGH = np.array([1.0, math.pi / 2, 1.0], dtype=np.float32)
+"""Upper bounds of ``(p, φ, ℓ)``."""
+
+SHIPPED_PUSH_DYNAMICS = Path(__file__).resolve().parent.parent / "assets" / "dynamics" / "panda_push.pt"
+"""The learned push model the env plans with by default (``make push-assets`` rebuilds it)."""
+
+PANDA_PUSH_HYPERPARAMETERS: dict[str, Any] = {
+    "num_samples": 1000,
+    "horizon": 10,
+    "noise_sigma": (0.5, 0.5, 0.3),
+    "temperature": 1.0,
+}
+"""Planner defaults (the same for every planner): the paper's K=1000 and H=10 pushes; σ per action dim
+and λ=1 (on the push cost's scale, 100 per m²)."""
+
+_BLOCK_HALF = 0.05
+REACH = (0.3, 0.78)
+"""The horizontal distances from the arm's base (m) its pusher reaches at push height, fingers down; push
+paths are cut to this annulus (so the arm cannot push a block it overshot back from the far side)."""
+_WORKSPACE_X = (0.15, 1.05)
+_WORKSPACE_Y = 0.45
+_HOME_TIP = np.array([0.4, 0.0, 0.25])
+_ARM_JOINTS = 7
+
+
+def franka_assets_dir() -> Path:
+    """The Franka Panda model folder of the installed ``gymnasium-robotics`` package (found without
+    importing it, which would register its envs and print warnings).
+
+    Raises:
+        ImportError: when ``gymnasium-robotics`` is not installed.
+    """
+    spec = importlib.util.find_spec("gymnasium_robotics")
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError(
+            "soppi_gym/PandaPush-v0 reads the Franka Panda model of the gymnasium-robotics package; "
+            "install it: pip install gymnasium-robotics"
+        )
+    folder = Path(spec.submodule_search_locations[0]) / "envs" / "assets" / "kitchen_franka" / "franka_assets"
+    if not (folder / "chain.xml").is_file():
+        raise ImportError(f"gymnasium-robotics is installed but has no Franka Panda model at {folder}")
+    return folder
+
+
+def build_push_spec(robot_base: tuple[float, float, float], block_mass: float, friction: float) -> mujoco.MjSpec:
+    """The scene as an :class:`mujoco.MjSpec`: the Panda (gymnasium-robotics' files, included in place)
+    on a table, a block, a target marker and a capsule pusher under the fingers."""
+    root = franka_assets_dir()
+    base = " ".join(f"{v:g}" for v in robot_base)
+    xml = f"""<mujoco model="panda_push">
+  <include file="{root / 'assets.xml'}"/>
+  <include file="{root / 'actuator.xml'}"/>
+  <visual><global offwidth="640" offheight="480"/></visual>
+  <worldbody>
+    <light pos="0.5 -0.5 2" dir="0 0.3 -1" diffuse="0.8 0.8 0.8"/>
+    <light pos="0.5 0.8 2" dir="0 -0.3 -1" diffuse="0.4 0.4 0.4"/>
+    <camera name="overview" pos="0.55 -1.25 1.1" xyaxes="1 0 0 0 0.6 0.8"/>
+    <camera name="top" pos="0.6 0 1.6" xyaxes="1 0 0 0 1 0"/>
+    <geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" rgba="0.25 0.27 0.3 1" contype="0"
+          conaffinity="0"/>
+    <geom name="table" type="box" pos="0.55 0 -0.025" size="0.65 0.55 0.025" rgba="0.55 0.45 0.35 1"
+          friction="{friction:g} 0.005 0.0001" contype="1" conaffinity="1"/>
+    <geom name="table_leg" type="box" pos="0.55 0 -0.4" size="0.5 0.4 0.35" rgba="0.4 0.33 0.26 1" contype="0"
+          conaffinity="0"/>
+    <body name="robot" pos="{base}"><include file="{root / 'chain.xml'}"/></body>
+    <body name="block" pos="0.4 0 {_BLOCK_HALF}">
+      <freejoint name="block"/>
+      <geom name="block" type="box" size="{_BLOCK_HALF} {_BLOCK_HALF} {_BLOCK_HALF}" mass="{block_mass:g}"
+            rgba="0.95 0.95 0.95 1" friction="{friction:g} 0.005 0.0001" contype="3" conaffinity="3"/>
+      <site name="block_edge" pos="-{_BLOCK_HALF} 0 {_BLOCK_HALF}" size="0.004" rgba="0.9 0.2 0.2 1"/>
+    </body>
+    <body name="target" mocap="true" pos="0.8 0 0.0005">
+      <geom name="target" type="box" size="{_BLOCK_HALF} {_BLOCK_HALF} 0.0005" rgba="0.2 0.8 0.3 0.6" contype="0"
+            conaffinity="0"/>
+    </body>
+  </worldbody>
+</mujoco>"""
+    spec = mujoco.MjSpec.from_string(xml)
+    for mesh in spec.meshes:  # the include resolves mesh files against franka_assets/, not its meshdir
+        mesh.file = str(root / "meshes" / os.path.relpath(mesh.file, root))
+    for geom in spec.geoms:  # only the pusher (added below) touches the block; the arm touches nothing
+        if geom.name not in ("table", "block"):
+            geom.contype, geom.conaffinity = 0, 0
+    for body in spec.bodies:
+        if body.name.startswith("panda0_"):
+            body.gravcomp = 1.0
+    hand = spec.body("panda0_link7")
+    hand.add_geom(name="pusher", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.01, 0.015, 0],
+                  pos=[0, 0, 0.22], rgba=[0.9, 0.4, 0.1, 1], contype=2, conaffinity=2,
+                  friction=[friction, 0.005, 0.0001], mass=0.01)
+    hand.add_site(name="pusher_tip", pos=[0, 0, 0.235], size=[0.005, 0, 0])
+    return spec
+
+
+def _yaw(quaternion: np.ndarray) -> float:
+    w, x, y, z = quaternion
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+class PandaPushEnv(gym.Env, utils.EzPickle):
+    """Gymnasium env ``soppi_gym/PandaPush-v0``: push a block from ``start`` to ``target`` (see the module
+    docstring for the action, state and push primitive).
+
+    Args:
+        start: initial block pose ``(x, y, θ)``; the paper's ``(0.4, 0, π/5)``.
+        target: target pose ``(x*, y*, θ*)``; the paper's ``(0.8, 0, 0)``.
+        start_noise: uniform noise on the start pose, ``(±m, ±m, ±rad)`` (0: the same start every episode).
+        random_start: draw the start uniformly over the workspace (``x ∈ [0.3, 0.85]``, ``|y| ≤ 0.2``,
+            ``|θ| ≤ π/3``) instead, for collecting model-training data.
+        max_push_length: the length ``ℓ = 1`` pushes past contact (m).
+        approach_distance: how far behind the contact point a push starts (m).
+        push_height: height of the pusher tip above the table during a push (m).
+        push_speed, move_speed: pusher speeds while pushing and while moving above the table (m/s).
+        settle_time: time the block is left to settle after a push (s).
+        control_substeps: physics steps per control tick of the Cartesian controller.
+        position_weight, angle_weight: the push cost's weights (per m², per rad²) of the reward.
+        robot_base: the arm's base position (m).
+        block_mass, friction: the block's mass (kg) and the sliding friction of the block, table and pusher.
+        render_mode: ``None`` or ``"rgb_array"`` (headless; ``MUJOCO_GL=egl`` without a display).
+        width, height: rendered image size; camera_name: ``"overview"`` or ``"top"``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        start: tuple[float, float, float] = (0.4, 0.0, math.pi / 5),
+        target: tuple[float, float, float] = (0.8, 0.0, 0.0),
+        start_noise: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        random_start: bool = False,
+        max_push_length: float = 0.1,
+        approach_distance: float = 0.04,
+        push_height: float = 0.035,
+        push_speed: float = 0.15,
+        move_speed: float = 0.3,
+        settle_time: float = 0.2,
+        control_substeps: int = 2,
+        position_weight: float = 100.0,
+        angle_weight: float = 1.0,
+        robot_base: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        block_mass: float = 0.5,
+        friction: float = 0.5,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+        camera_name: str = "overview",
+    ) -> None:
+        utils.EzPickle.__init__(
+            self, start, target, start_noise, random_start, max_push_length, approach_distance, push_height,
+            push_speed, move_speed, settle_time, control_substeps, position_weight, angle_weight, robot_base,
+            block_mass, friction, render_mode, width, height, camera_name,
+        )
+        self.start = self._pose("start", start)
+        self.target = self._pose("target", target)
+        self.start_noise = self._pose("start_noise", start_noise)
+        if np.any(self.start_noise < 0):
+            raise ValueError(f"start_noise must be >= 0 in every dim, got {start_noise!r}")
+        for name, value in (("max_push_length", max_push_length), ("approach_distance", approach_distance),
+                            ("push_height", push_height), ("push_speed", push_speed), ("move_speed", move_speed),
+                            ("block_mass", block_mass), ("friction", friction)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (isinstance(settle_time, (int, float)) and settle_time >= 0):
+            raise ValueError(f"settle_time must be a number >= 0, got {settle_time!r}")
+        if not isinstance(control_substeps, int) or control_substeps < 1:
+            raise ValueError(f"control_substeps must be a positive integer, got {control_substeps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if camera_name not in ("overview", "top"):
+            raise ValueError(f"camera_name must be 'overview' or 'top', got {camera_name!r}")
+        self.random_start = bool(random_start)
+        self.max_push_length = float(max_push_length)
+        self.approach_distance = float(approach_distance)
+        self.push_height = float(push_height)
+        self.push_speed, self.move_speed = float(push_speed), float(move_speed)
+        self.settle_time = float(settle_time)
+        self.control_substeps = control_substeps
+        self.position_weight, self.angle_weight = float(position_weight), float(angle_weight)
+        self.render_mode, self.width, self.height, self.camera_name = render_mode, width, height, camera_name
+
+        self._base = np.asarray(robot_base, dtype=np.float64)
+        self.model = build_push_spec(tuple(robot_base), float(block_mass), float(friction)).compile()
+        self.data = mujoco.MjData(self.model)
+        self._kinematic = mujoco.MjData(self.model)  # the controller's copy of the arm (kinematics only)
+        self._tip = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "pusher_tip")
+        joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "block")
+        self._block_qpos = int(self.model.jnt_qposadr[joint])
+        self._block_dof = int(self.model.jnt_dofadr[joint])
+        self._target_mocap = int(self.model.body_mocapid[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY,
+                                                                            "target")])
+        self._arm_low = self.model.jnt_range[:_ARM_JOINTS, 0].copy()
+        self._arm_high = self.model.jnt_range[:_ARM_JOINTS, 1].copy()
+        self._jacp = np.zeros((3, self.model.nv))
+        self._jacr = np.zeros((3, self.model.nv))
+        self._home = self._solve_home()
+        kp = self.model.actuator_gainprm[:_ARM_JOINTS, 0]
+        self._servo_lag = self.model.dof_damping[:_ARM_JOINTS] / kp
+        self._renderer: mujoco.Renderer | None = None
+
+        self.action_space = spaces.Box(PUSH_ACTION_LOW, PUSH_ACTION_HIGH, dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32)
+        self.pushes = 0
+
+    @staticmethod
+    def _pose(name: str, value: Any) -> np.ndarray:
+        pose = np.asarray(value, dtype=np.float64)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"{name} must be three finite numbers (x, y, θ), got {value!r}")
+        return pose
+
+    # -- the arm -----------------------------------------------------------------------------------------
+    def _ik_step(self, q: np.ndarray, tip_target: np.ndarray, gain: float = 1.0) -> np.ndarray:
+        """One damped-least-squares step of the arm joints ``q`` [7] towards the tip at ``tip_target``
+        pointing down (position and the tip axis; yaw free), with a pull towards the home posture in the
+        null space."""
+        data = self._kinematic
+        data.qpos[:_ARM_JOINTS] = q
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_comPos(self.model, data)
+        mujoco.mj_jacSite(self.model, data, self._jacp, self._jacr, self._tip)
+        axis = data.site_xmat[self._tip].reshape(3, 3)[:, 2]  # the tip's z axis; we want it pointing down
+        rotation_error = np.cross(axis, np.array([0.0, 0.0, -1.0]))
+        e1, e2 = data.site_xmat[self._tip].reshape(3, 3)[:, 0], data.site_xmat[self._tip].reshape(3, 3)[:, 1]
+        J = np.vstack([self._jacp[:, :_ARM_JOINTS], e1 @ self._jacr[:, :_ARM_JOINTS],
+                       e2 @ self._jacr[:, :_ARM_JOINTS]])
+        error = np.concatenate([tip_target - data.site_xpos[self._tip],
+                                [e1 @ rotation_error, e2 @ rotation_error]])
+        size = np.linalg.norm(error[:3])
+        if size > 0.05:  # far or unreachable targets: bounded steps, so the arm stretches out instead of flailing
+            error[:3] *= 0.05 / size
+        damping = 1e-3
+        JJt = J @ J.T + damping * np.eye(5)
+        step = J.T @ np.linalg.solve(JJt, gain * error)
+        if self._home is not None:
+            null = np.eye(_ARM_JOINTS) - J.T @ np.linalg.solve(JJt, J)
+            step = step + null @ (0.05 * (self._home - q))
+        return np.clip(q + step, self._arm_low, self._arm_high)
+
+    def _solve_home(self) -> np.ndarray:
+        self._home = None
+        q = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 0.4, 0.0])  # a bent, fingers-down guess for this chain
+        q = np.clip(q, self._arm_low + 1e-3, self._arm_high - 1e-3)
+        for _ in range(300):
+            q = self._ik_step(q, _HOME_TIP, gain=0.5)
+        return q
+
+    def tip_position(self) -> np.ndarray:
+        """The pusher tip's position in the world (m)."""
+        return self.data.site_xpos[self._tip].copy()
+
+    def _move(self, goal: np.ndarray, speed: float) -> None:
+        """Drive the tip along a straight line to ``goal`` at ``speed``, then hold it there briefly."""
+        dt = self.model.opt.timestep * self.control_substeps
+        start = self._command_tip.copy()
+        distance = float(np.linalg.norm(goal - start))
+        ticks = max(1, math.ceil(distance / (speed * dt)))
+        for i in range(1, ticks + 1):
+            s = i / ticks
+            s = s * s * (3 - 2 * s)  # smooth start and stop
+            self._track(start + s * (goal - start))
+        self._command_tip = goal.copy()
+
+    def _within_reach(self, point: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``point`` (xy) moved radially into the annulus around the base that the fingers-down tip reaches at
+        push height, and whether it had to be moved."""
+        offset = point - self._base[:2]
+        radius = float(np.linalg.norm(offset))
+        limited = float(np.clip(radius, REACH[0], REACH[1]))
+        if radius == limited:
+            return point, False
+        return self._base[:2] + offset * (limited / max(radius, 1e-9)), True
+
+    def _track(self, tip: np.ndarray) -> None:
+        previous = self._command_q
+        self._command_q = self._ik_step(previous, tip)
+        # position servos with joint damping d lag a moving target by (d / kp)·q̇: lead the target by as much
+        velocity = (self._command_q - previous) / (self.model.opt.timestep * self.control_substeps)
+        self.data.ctrl[:_ARM_JOINTS] = self._command_q + self._servo_lag * velocity
+        mujoco.mj_step(self.model, self.data, nstep=self.control_substeps)
+
+    def _hold(self, seconds: float) -> None:
+        ticks = math.ceil(seconds / (self.model.opt.timestep * self.control_substeps))
+        for _ in range(ticks):
+            self._track(self._command_tip)
+
+    # -- the block ---------------------------------------------------------------------------------------
+    def block_pose(self) -> np.ndarray:
+        """The block pose ``[x, y, θ]`` (world frame, θ the yaw in (−π, π])."""
+        q = self.data.qpos[self._block_qpos : self._block_qpos + 7]
+        return np.array([q[0], q[1], _yaw(q[3:7])])
+
+    def planning_state(self) -> np.ndarray:
+        """The planning state: the block pose ``[x, y, θ]``."""
+        return self.block_pose()
+
+    def _set_block(self, pose: np.ndarray) -> None:
+        a = self._block_qpos
+        self.data.qpos[a : a + 3] = [pose[0], pose[1], _BLOCK_HALF]
+        self.data.qpos[a + 3 : a + 7] = [math.cos(pose[2] / 2), 0.0, 0.0, math.sin(pose[2] / 2)]
+        self.data.qvel[self._block_dof : self._block_dof + 6] = 0.0
+
+    def push_line(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The contact point on the block's lower edge (xy, world) and the unit push direction for
+        ``action = (p, φ, ℓ)`` at the current block pose."""
+        x, y, theta = self.block_pose()
+        p, phi = float(action[0]), float(action[1])
+        c, s = math.cos(theta), math.sin(theta)
+        local = np.array([-_BLOCK_HALF - 0.011, p * _BLOCK_HALF])  # pusher radius plus a millimetre of clearance
+        contact = np.array([x + c * local[0] - s * local[1], y + s * local[0] + c * local[1]])
+        direction = np.array([math.cos(theta + phi), math.sin(theta + phi)])
+        return contact, direction
+
+    def _observation(self) -> np.ndarray:
+        return np.concatenate([self.block_pose(), self.target]).astype(np.float32)
+
+    def push_cost(self, pose: np.ndarray) -> float:
+        """The cost of a block pose: ``position_weight·‖(x, y) − (x*, y*)‖² + angle_weight·wrap(θ − θ*)²``."""
+        error = pose - self.target
+        angle = (error[2] + math.pi) % (2 * math.pi) - math.pi
+        return float(self.position_weight * (error[0] ** 2 + error[1] ** 2) + self.angle_weight * angle**2)
+
+    # -- Gymnasium API -------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """Arm at home above the table, block at the start pose (``options={"block_pose": (x, y, θ)}`` sets
+        another)."""
+        super().reset(seed=seed)
+        mujoco.mj_resetData(self.model, self.data)
+        if options and "block_pose" in options:
+            pose = self._pose("options['block_pose']", options["block_pose"])
+        elif self.random_start:
+            pose = self.np_random.uniform([0.3, -0.2, -math.pi / 3], [0.85, 0.2, math.pi / 3])
+        else:
+            pose = self.start + self.np_random.uniform(-1, 1, 3) * self.start_noise
+        self.data.qpos[:_ARM_JOINTS] = self._home
+        self.data.ctrl[:_ARM_JOINTS] = self._home
+        self._set_block(pose)
+        self.data.mocap_pos[self._target_mocap] = [self.target[0], self.target[1], 0.0005]
+        self.data.mocap_quat[self._target_mocap] = [math.cos(self.target[2] / 2), 0, 0, math.sin(self.target[2] / 2)]
+        mujoco.mj_forward(self.model, self.data)
+        self._command_q = self._home.copy()
+        self._command_tip = self.tip_position()
+        self.pushes = 0
+        return self._observation(), {"block_pose": self.block_pose(), "cost": self.push_cost(self.block_pose())}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Execute one push with the arm (see the module docstring)."""
+        requested = np.asarray(action, dtype=np.float64).reshape(-1)
+        if requested.shape != (3,):
+            raise ValueError(f"action must be three numbers (p, φ, ℓ), got shape {np.shape(action)}")
+        if not np.all(np.isfinite(requested)):
+            raise ValueError(f"action must be finite, got {requested.tolist()}")
+        applied = np.clip(requested, PUSH_ACTION_LOW, PUSH_ACTION_HIGH)
+        clipped = bool(np.any(applied != requested))
+        contact, direction = self.push_line(applied)
+        start, start_limited = self._within_reach(contact - self.approach_distance * direction)
+        end, end_limited = self._within_reach(contact + applied[2] * self.max_push_length * direction)
+        above = 0.16
+        self._move(np.array([*start, above]), self.move_speed)
+        self._move(np.array([*start, self.push_height]), self.move_speed / 2)
+        self._move(np.array([*end, self.push_height]), self.push_speed)
+        self._move(np.array([*end, above]), self.move_speed / 2)
+        self._hold(self.settle_time)
+        self.pushes += 1
+        pose = self.block_pose()
+        cost = self.push_cost(pose)
+        out = not (_WORKSPACE_X[0] <= pose[0] <= _WORKSPACE_X[1] and abs(pose[1]) <= _WORKSPACE_Y) \
+            or self.data.qpos[self._block_qpos + 2] < 0
+        info = {"action": applied.astype(np.float32), "action_clipped": clipped,
+                "reach_limited": start_limited or end_limited, "block_pose": pose, "cost": cost,
+                "tip_position": self.tip_position(), "distance_error": float(np.linalg.norm(pose[:2] - self.target[:2]))}
+        return self._observation(), -cost, bool(out), False, info
+
+    def render(self) -> np.ndarray | None:
+        """An RGB image (``render_mode="rgb_array"``) from the ``camera_name`` camera; None otherwise."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+        self._renderer.update_scene(self.data, camera=self.camera_name)
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        """Release the renderer."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- planning -----------------------------------------------------------------------------------------
+    def planning_task(self) -> Any:
+        """Plan with the shipped learned push model (rollouts and gradients) and the push cost."""
+        from soppi_gym.costs.push import push_cost
+        from soppi_gym.envs.task import PlanningTask
+        from soppi_gym.models.learned import RecurrentDynamicsModel, WeightsError
+
+        try:
+            model = RecurrentDynamicsModel.load(SHIPPED_PUSH_DYNAMICS, nx=3, nu=3, env_id="soppi_gym/PandaPush-v0")
+        except WeightsError as error:
+            raise WeightsError(
+                f"{error}. The push task plans with a learned model; build it with `make push-assets` "
+                "(python -m soppi_gym.train_dynamics env=panda_push ...), or pass model= to the agent"
+            ) from error
+        cost = push_cost(target=tuple(self.target), position_weight=self.position_weight,
+                         angle_weight=self.angle_weight)
+        return PlanningTask(
+            dynamics=model,
+            cost=cost,
+            state_from_observation=lambda observation: np.asarray(observation, dtype=np.float64)[:3],
+            hyperparameters=dict(PANDA_PUSH_HYPERPARAMETERS),
+        )
