@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench bench-quick bench-rollout walker-assets clean
+.PHONY: demo test lint bench bench-quick bench-rollout walker-assets push-assets clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -44,6 +44,12 @@ walker-assets: $(STAMP)
 	    random_steps=10000 epochs=20 progress=false out=soppi_gym/assets/dynamics/walker2d.pt \
 	    hydra.run.dir=logs/train_dynamics/walker2d_shipped
 	cp logs/train_dynamics/walker2d_shipped/train_result.json soppi_gym/assets/dynamics/walker2d_train_result.json
+
+push-assets: $(STAMP)
+	OMP_NUM_THREADS=1 $(PY) -m soppi_gym.train_dynamics env=panda_push 'env.kwargs={random_start:true}' \
+	    num_steps=9000 action_smoothing=0.0 history=2 epochs=60 batch_size=128 progress=false \
+	    out=soppi_gym/assets/dynamics/panda_push.pt hydra.run.dir=logs/train_dynamics/panda_push_shipped
+	cp logs/train_dynamics/panda_push_shipped/train_result.json soppi_gym/assets/dynamics/panda_push_train_result.json
 
 clean:
 	rm -rf $(VENV) outputs

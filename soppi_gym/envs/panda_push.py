@@ -112,7 +112,7 @@ def build_push_spec(robot_base: tuple[float, float, float], block_mass: float, f
   <worldbody>
     <light pos="0.5 -0.5 2" dir="0 0.3 -1" diffuse="0.8 0.8 0.8"/>
     <light pos="0.5 0.8 2" dir="0 -0.3 -1" diffuse="0.4 0.4 0.4"/>
-    <camera name="overview" pos="0.55 -1.25 1.1" xyaxes="1 0 0 0 0.6 0.8"/>
+    <camera name="overview" pos="0.6 -0.95 0.85" xyaxes="1 0 0 0 0.62 0.78"/>
     <camera name="top" pos="0.6 0 1.6" xyaxes="1 0 0 0 1 0"/>
     <geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" rgba="0.25 0.27 0.3 1" contype="0"
           conaffinity="0"/>
@@ -253,7 +253,7 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         self._home = self._solve_home()
         kp = self.model.actuator_gainprm[:_ARM_JOINTS, 0]
         self._servo_lag = self.model.dof_damping[:_ARM_JOINTS] / kp
-        self._renderer: mujoco.Renderer | None = None
+        self._renderer: Any = None
 
         self.action_space = spaces.Box(PUSH_ACTION_LOW, PUSH_ACTION_HIGH, dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32)
@@ -432,10 +432,12 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         """An RGB image (``render_mode="rgb_array"``) from the ``camera_name`` camera; None otherwise."""
         if self.render_mode != "rgb_array":
             return None
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-        self._renderer.update_scene(self.data, camera=self.camera_name)
-        return self._renderer.render().copy()
+        if self._renderer is None:  # Gymnasium's renderer picks the GL backend from MUJOCO_GL when it starts
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._renderer = MujocoRenderer(self.model, self.data, width=self.width, height=self.height,
+                                            camera_name=self.camera_name)
+        return np.asarray(self._renderer.render("rgb_array")).copy()
 
     def close(self) -> None:
         """Release the renderer."""

@@ -24,6 +24,7 @@ import soppi_gym  # registers the envs
 from soppi_gym.agents import AGENTS
 from soppi_gym.agents.sb3 import SB3Agent
 from soppi_gym.experiments.metrics import cartpole_metrics
+from soppi_gym.experiments.push_metrics import distance_errors, push_metrics
 from soppi_gym.experiments.results import RESULT_FILE, load_result, write_json_atomic
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
 from soppi_gym.experiments.walker_metrics import torso_heights, walker_metrics
@@ -86,11 +87,21 @@ def _walker_task_metrics(episode: EpisodeResult, env: Any = None) -> dict[str, f
             **walker_metrics(episode.states, episode.dt, terrain, terminated=episode.terminated)}
 
 
+def _push_target(env: Any) -> np.ndarray:
+    return np.asarray(getattr(getattr(env, "unwrapped", None), "target", (0.8, 0.0, 0.0)), dtype=np.float64)
+
+
+def _push_task_metrics(episode: EpisodeResult, env: Any = None) -> dict[str, float | None]:
+    # PandaPush: the states are the block poses [x, y, θ]; errors at the end, against the env's target
+    return {**push_metrics(episode.states, _push_target(env)), **_return_metrics(episode)}
+
+
 TASK_METRICS: dict[str, Callable[..., dict[str, float | None]]] = {
     "cartpole": _cartpole_task_metrics,
     "return": _return_metrics,
     "pendulum": _pendulum_metrics,
     "walker": _walker_task_metrics,
+    "push": _push_task_metrics,
 }
 """The env config's ``metrics`` names one of these, ``metrics(episode, env)``; every run also gets
 ``ms_per_step``."""
@@ -141,7 +152,7 @@ def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
 
 def agent_label(agent_config: Mapping[str, Any], agent: Any) -> str:
     """The row name of a run in reports: ``agent.label`` if set, else e.g. ``"SOPPI H=80, K=500, update=noise"``
-    (the planner's actual H and K, its update rule or gradient mode)."""
+    (the planner's actual H and K, its update rule or gradient mode, and the gradient noise if any)."""
     if agent_config.get("label"):
         return str(agent_config["label"])
     name = agent_config["name"]
@@ -153,6 +164,8 @@ def agent_label(agent_config: Mapping[str, Any], agent: Any) -> str:
         parts.append(f"update={config.update}")
     if hasattr(config, "grad_mode"):
         parts.append(config.grad_mode)
+    if getattr(config, "gradient_noise_std", 0.0):
+        parts.append(f"gradient noise σ={config.gradient_noise_std:g}")
     return f"{DISPLAY_NAMES[name]} " + ", ".join(parts)
 
 
@@ -266,6 +279,8 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     extra_series = {}
     if metric_name == "walker":  # the torso height above the terrain, for the report's figure
         extra_series["torso_height"] = torso_heights(episode.states[1:], getattr(env.unwrapped, "terrain", None))
+    if metric_name == "push":  # the distance to the target (mm) at the start and after each push (Fig. 6)
+        extra_series["distance_error_mm"] = distance_errors(episode.states, _push_target(env)) * 1e3
     env.close()
     metrics["ms_per_step"] = float(np.mean(episode.plan_seconds) * 1e3) if len(episode.plan_seconds) else math.nan
     record = {

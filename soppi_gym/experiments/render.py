@@ -1,6 +1,10 @@
 """``python -m soppi_gym.experiments.render RESULT.json --out strip.png``: a PNG strip of frames of a
 recorded MuJoCo run, rendered headless (``MUJOCO_GL=egl``) from the simulator states in its
 ``result.json`` (no replanning: the recorded ``[qpos, qvel]`` are set and drawn).
+
+Pushing runs record only the block pose, so their frames come from replaying the recorded pushes on a
+fresh env with the run's seed (the simulation is deterministic; the replay's block poses are checked
+against the recorded ones).
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["main", "render_states", "save_strip"]
+__all__ = ["main", "replay_pushes", "render_states", "save_strip"]
 
 
 def render_states(env_config: dict[str, Any], states: np.ndarray, indices: list[int], width: int = 320,
@@ -43,6 +47,28 @@ def render_states(env_config: dict[str, Any], states: np.ndarray, indices: list[
         frames.append(np.asarray(env.render()).copy())
     env.close()
     return frames
+
+
+def replay_pushes(env_config: dict[str, Any], seed: int, actions: np.ndarray, indices: list[int],
+                  width: int = 320, height: int = 240) -> tuple[list[np.ndarray], np.ndarray]:
+    """Frames after push ``i`` for each ``i`` in ``indices`` (0: the start) of the pushing env replaying
+    ``actions`` [N, 3] from ``reset(seed=seed)``, and the replayed block poses [N + 1, 3]."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from soppi_gym.experiments.app import make_env
+
+    kwargs = {**(env_config.get("kwargs") or {}), "render_mode": "rgb_array", "width": width, "height": height}
+    env = make_env({**env_config, "kwargs": kwargs})
+    env.reset(seed=seed)
+    poses, frames = [env.unwrapped.block_pose()], {}
+    if 0 in indices:
+        frames[0] = np.asarray(env.render()).copy()
+    for i, action in enumerate(actions, start=1):
+        env.step(np.asarray(action, dtype=np.float32))
+        poses.append(env.unwrapped.block_pose())
+        if i in indices:
+            frames[i] = np.asarray(env.render()).copy()
+    env.close()
+    return [frames[i] for i in indices], np.array(poses)
 
 
 def save_strip(frames: list[np.ndarray], captions: list[str], path: str | Path, title: str = "") -> Path:
@@ -80,6 +106,8 @@ def main(argv: list[str] | None = None) -> Path:
     if args.frames < 1:
         parser.error("--frames must be >= 1")
     record = load_result(args.result)
+    if (record["config"]["env"].get("metrics")) == "push":
+        return _push_strip(record, args)
     states = np.asarray(record["series"]["state"], dtype=np.float64)
     dt = float(record["dt"])
     last = len(states) - 1 if args.until is None else min(len(states) - 1, int(args.until / dt))
@@ -88,6 +116,24 @@ def main(argv: list[str] | None = None) -> Path:
     out = Path(args.out) if args.out else Path(args.result).with_name("strip.png")
     title = f"{record['label']}, {record['config']['env']['name']}, seed {record['seed']}"
     captions = [f"t = {(i + 1) * dt:.1f} s, x = {states[i][0]:.1f} m" for i in indices]
+    path = save_strip(frames, captions, out, title)
+    print(f"wrote {path}")
+    return path
+
+
+def _push_strip(record: dict[str, Any], args: Any) -> Path:
+    actions = np.asarray(record["series"]["action"], dtype=np.float64)
+    recorded = np.concatenate([np.asarray(record["initial_state"], dtype=np.float64)[None, :3],
+                               np.asarray(record["series"]["state"], dtype=np.float64)[:, :3]])
+    indices = sorted({round(v) for v in np.linspace(0, len(actions), args.frames)})
+    frames, replayed = replay_pushes(record["config"]["env"], int(record["seed"]), actions, indices)
+    deviation = float(np.abs(replayed - recorded).max())
+    if deviation > 1e-6:
+        print(f"warning: the replay's block poses differ from the recorded ones by up to {deviation:.3g}")
+    errors = record["series"].get("distance_error_mm")
+    captions = [f"push {i}" + (f", {errors[i]:.0f} mm" if errors is not None else "") for i in indices]
+    out = Path(args.out) if args.out else Path(args.result).with_name("strip.png")
+    title = f"{record['label']}, {record['config']['env']['name']}, seed {record['seed']} (green: target)"
     path = save_strip(frames, captions, out, title)
     print(f"wrote {path}")
     return path

@@ -41,6 +41,8 @@ MEDIAN_METRICS = frozenset({"walking_time"})
 
 _CARTPOLE_ORDER = ("mse_x", "ts_x_0.25", "ts_x_0.5", "mse_theta", "ts_theta_2", "ts_theta_5", "ts_theta_10",
                    "ms_per_step")
+_PUSH_ORDER = ("distance_error_mm", "along_error_mm", "lateral_error_mm", "angle_error_deg", "overshoot_mm",
+               "min_distance_error_mm", "pushes_to_tolerance", "return", "length")
 _WALKER_ORDER = ("walking_time", "fell", "distance", "mean_speed", "stairs_climbed", "return", "length")
 
 
@@ -170,8 +172,22 @@ def paired_less(a: dict[int, float], b: dict[int, float]) -> tuple[float, float,
     return float(np.mean(x - y)), float(stats.ttest_rel(x, y, alternative="less").pvalue), len(common)
 
 
+def _gradient_noise(row: Row) -> float | None:
+    # the std of the noise on a row's gradients; None for planners without gradients (MPPI, SB3)
+    config = {**row.runs[0]["config"].get("agent", {}), **(row.runs[0].get("planner_config") or {})}
+    if "gradient_noise_std" not in config:
+        return None
+    return float(config["gradient_noise_std"] or 0.0)
+
+
+def _same_gradient_noise(a: Row, b: Row) -> bool:
+    # rows with gradients are compared at equal gradient noise; a row without gradients matches any
+    noise_a, noise_b = _gradient_noise(a), _gradient_noise(b)
+    return noise_a is None or noise_b is None or noise_a == noise_b
+
+
 def default_comparisons(rows: Sequence[Row], across_k: bool = True) -> list[tuple[str, str]]:
-    """SOPPI vs every other planner at equal K and H, and (``across_k``) SOPPI at its smallest K vs the
+    """SOPPI vs every other planner at equal K and H (and equal gradient noise; MPPI matches any), and (``across_k``) SOPPI at its smallest K vs the
     others at their largest K (the paper's Table I tests), each within one task (env settings and
     episode length)."""
     pairs = []
@@ -180,13 +196,14 @@ def default_comparisons(rows: Sequence[Row], across_k: bool = True) -> list[tupl
         others = [r for r in rows if r.agent != "soppi" and r.task == task]
         for s in soppi:
             for o in others:
-                if o.num_samples == s.num_samples and o.horizon == s.horizon:
+                if o.num_samples == s.num_samples and o.horizon == s.horizon and _same_gradient_noise(s, o):
                     pairs.append((s.label, o.label))
         if soppi and others and across_k:
             smallest = min(soppi, key=lambda r: r.num_samples or 0)
             largest_k = max(o.num_samples or 0 for o in others)
             for o in others:
-                if (o.num_samples or 0) == largest_k and largest_k != smallest.num_samples:
+                if (o.num_samples or 0) == largest_k and largest_k != smallest.num_samples \
+                        and _same_gradient_noise(smallest, o):
                     pairs.append((smallest.label, o.label))
     return list(dict.fromkeys(pairs))
 
@@ -195,7 +212,8 @@ def _metric_names(rows: Sequence[Row]) -> list[str]:
     names = list(dict.fromkeys(k for r in rows for run in r.runs for k in run["metrics"]))
     if all(run["metrics"].get("stairs_climbed", 0) == 0 for r in rows for run in r.runs):
         names = [m for m in names if m != "stairs_climbed"]  # flat ground
-    order = _WALKER_ORDER if "walking_time" in names else _CARTPOLE_ORDER
+    order = (_WALKER_ORDER if "walking_time" in names else _PUSH_ORDER if "distance_error_mm" in names
+             else _CARTPOLE_ORDER)
     ordered = [m for m in order if m in names]
     return ordered + [m for m in names if m not in ordered]
 

@@ -14,7 +14,7 @@ import numpy as np
 from soppi_gym.experiments.metrics import wrap_angle_np
 
 __all__ = ["draw_figures", "plot_first_actions", "plot_metric_vs_samples", "plot_pendulum_bands", "plot_response_bands",
-           "plot_walker_heights"]
+           "plot_push_distance", "plot_walker_heights"]
 
 _VS_K_METRICS = ("mse_theta", "ts_theta_5", "ts_theta_10", "mse_x", "return", "walking_time")
 
@@ -251,12 +251,47 @@ def plot_walker_heights(rows: Sequence[Any], path: Path) -> Path | None:
     return _save(plt, fig, path, dpi=100)
 
 
+def plot_push_distance(rows: Sequence[Any], path: Path) -> Path | None:
+    """Pushing runs (``metrics: push``): the median over seeds of the distance to the target after each push,
+    with the interquartile range (the paper's Fig. 6), one line per row. None if there are no such runs."""
+    data = []
+    for row in rows:
+        series = [np.asarray(r["series"]["distance_error_mm"], dtype=np.float64) for r in row.runs
+                  if (r.get("config", {}).get("env") or {}).get("metrics") == "push"
+                  and "distance_error_mm" in r.get("series", {})]
+        if series:  # each series starts with the initial distance; episodes that ended early hold their last value
+            length = max(len(s) for s in series)
+            data.append((row, np.array([np.concatenate([s, np.full(length - len(s), s[-1])]) for s in series])))
+    if not data:
+        return None
+    plt = _pyplot()
+    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for index, (row, values) in enumerate(data):
+        pushes = np.arange(values.shape[1])
+        median = np.median(values, axis=0)
+        low, high = np.percentile(values, 25, axis=0), np.percentile(values, 75, axis=0)
+        style = "--" if "gradient_noise" in row.label else "-"
+        for axis in (ax, zoom):
+            axis.plot(pushes, median, label=f"{row.label} (n={len(values)})", color=f"C{index % 10}", ls=style,
+                      lw=1.3)
+            axis.fill_between(pushes, low, high, color=f"C{index % 10}", alpha=0.1, lw=0)
+    for axis in (ax, zoom):
+        axis.set_xlabel("push")
+        axis.grid(alpha=0.3)
+    ax.set_ylabel("distance to target (mm)")
+    zoom.set_ylim(0, 60)
+    zoom.set_title("zoom: 0–60 mm", fontsize=9)
+    ax.legend(fontsize=6)
+    fig.suptitle("Pushing: median distance error over pushes (band: interquartile range over seeds)", fontsize=9)
+    return _save(plt, fig, path, dpi=110)
+
+
 def draw_figures(rows: Sequence[Any], root: Path) -> list[Path]:
     """Every figure that applies to these rows, written into ``root``; returns their paths."""
     written = []
     for name, draw in (("response.png", plot_response_bands), ("first_actions.png", plot_first_actions),
                        ("metrics_vs_K.png", plot_metric_vs_samples), ("pendulum.png", plot_pendulum_bands),
-                       ("walker_height.png", plot_walker_heights)):
+                       ("walker_height.png", plot_walker_heights), ("push_distance.png", plot_push_distance)):
         path = draw(rows, root / name)
         if path is not None:
             written.append(path)

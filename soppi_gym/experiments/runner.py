@@ -41,6 +41,9 @@ class EpisodeResult:
 def _true_state(env: Any, observation: np.ndarray) -> np.ndarray:
     from soppi_gym.envs.wrappers import MujocoSimulator, is_mujoco_env
 
+    own = getattr(env.unwrapped, "planning_state", None)
+    if callable(own):  # an env that names its planning state (the pushing task: the block pose)
+        return np.array(own(), dtype=np.float64)
     if is_mujoco_env(env):  # the simulator's [qpos, qvel, act], not the (partial) observation
         return MujocoSimulator(env).planning_state()
     state = getattr(env.unwrapped, "state", None)
@@ -58,7 +61,8 @@ def run_episode(
 
     Args:
         agent: anything with SB3's ``predict``; its plan is reset at the first step.
-        env: a Gymnasium env; the recorded states are ``env.unwrapped.state`` when it has one.
+        env: a Gymnasium env; the recorded states are ``env.unwrapped.planning_state()`` when it has one,
+            else the MuJoCo simulator state, else ``env.unwrapped.state``, else the observation.
         max_steps: stop after this many steps (default: until terminated or truncated).
         seed: passed to ``env.reset``.
         progress: show a progress bar (a string is used as its label).
