@@ -20,10 +20,12 @@ of the pusher tip (position, and the tip pointing down; yaw is free) along the p
 the arm, and sends the joint targets to the Panda's position actuators.
 
 State, observation and reward: the block pose ``[x, y, θ]`` (world frame, metres, radians; θ the yaw,
-wrapped to (−π, π]) is the planning state; the observation is ``[x, y, θ, x*, y*, θ*]`` (block pose, then
+starting in (−π, π] and continuous over the episode) is the planning state; the observation is ``[x, y, θ, x*, y*, θ*]`` (block pose, then
 the target's). Reward = −(push cost of the pose after the push) (:func:`soppi_gym.costs.push.push_cost`).
 An action outside the bounds is clipped; ``info["action_clipped"]`` says so and ``info["action"]`` is
-what was executed. The episode terminates when the block leaves the workspace.
+what was executed. A push whose start the arm cannot reach (:data:`REACH`) is not executed
+(``info["pushed"]`` is False), and a push line is cut where it leaves the reach (``info["reach_limited"]``).
+The episode terminates when the block leaves the workspace or tips over.
 
 Planning: :meth:`PandaPushEnv.planning_task` plans with the shipped learned recurrent model of the block
 pose after a push (``soppi_gym/assets/dynamics/panda_push.pt``, made by ``python -m
@@ -73,10 +75,12 @@ and λ=1 (on the push cost's scale, 100 per m²)."""
 
 _BLOCK_HALF = 0.05
 REACH = (0.3, 0.78)
-"""The horizontal distances from the arm's base (m) its pusher reaches at push height, fingers down; push
-paths are cut to this annulus (so the arm cannot push a block it overshot back from the far side)."""
+"""The horizontal distances from the arm's base (m) its pusher reaches at push height, fingers down. A push
+whose start is outside this annulus is not executed (the block stays), and a push line is cut where it
+leaves it, so the arm cannot push back a block it overshot to the far side."""
 _WORKSPACE_X = (0.15, 1.05)
 _WORKSPACE_Y = 0.45
+_TIPPED = 0.5  # rad of tilt: the block fell over
 _HOME_TIP = np.array([0.4, 0.0, 0.25])
 _ARM_JOINTS = 7
 
@@ -258,6 +262,7 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         self.action_space = spaces.Box(PUSH_ACTION_LOW, PUSH_ACTION_HIGH, dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32)
         self.pushes = 0
+        self._theta = 0.0
 
     @staticmethod
     def _pose(name: str, value: Any) -> np.ndarray:
@@ -318,15 +323,20 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
             self._track(start + s * (goal - start))
         self._command_tip = goal.copy()
 
-    def _within_reach(self, point: np.ndarray) -> tuple[np.ndarray, bool]:
-        """``point`` (xy) moved radially into the annulus around the base that the fingers-down tip reaches at
-        push height, and whether it had to be moved."""
-        offset = point - self._base[:2]
-        radius = float(np.linalg.norm(offset))
-        limited = float(np.clip(radius, REACH[0], REACH[1]))
-        if radius == limited:
-            return point, False
-        return self._base[:2] + offset * (limited / max(radius, 1e-9)), True
+    def _reachable(self, point: np.ndarray) -> bool:
+        radius = float(np.linalg.norm(point - self._base[:2]))
+        return REACH[0] <= radius <= REACH[1]
+
+    def _reachable_end(self, start: np.ndarray, direction: np.ndarray, length: float) -> tuple[np.ndarray, bool]:
+        """The end of the push line from ``start`` along ``direction``: ``length`` metres, or as far as the
+        pusher reaches without leaving the reachable annulus; and whether it was cut."""
+        steps = np.linspace(0.0, length, 201)
+        points = start[None] + steps[:, None] * direction[None]
+        radii = np.linalg.norm(points - self._base[None, :2], axis=1)
+        outside = np.nonzero((radii < REACH[0]) | (radii > REACH[1]))[0]
+        if not len(outside):
+            return points[-1], False
+        return points[max(outside[0] - 1, 0)], True
 
     def _track(self, tip: np.ndarray) -> None:
         previous = self._command_q
@@ -343,9 +353,18 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
 
     # -- the block ---------------------------------------------------------------------------------------
     def block_pose(self) -> np.ndarray:
-        """The block pose ``[x, y, θ]`` (world frame, θ the yaw in (−π, π])."""
+        """The block pose ``[x, y, θ]`` (world frame; θ the yaw, continuous over the episode: it starts in
+        (−π, π] and then changes by each push's rotation, never jumping by 2π)."""
         q = self.data.qpos[self._block_qpos : self._block_qpos + 7]
-        return np.array([q[0], q[1], _yaw(q[3:7])])
+        yaw = _yaw(q[3:7])
+        theta = self._theta + (yaw - self._theta + math.pi) % (2 * math.pi) - math.pi
+        return np.array([q[0], q[1], theta])
+
+    def _block_tilt(self) -> float:
+        """The angle (rad) between the block's up axis and the world's."""
+        w, x, y, z = self.data.qpos[self._block_qpos + 3 : self._block_qpos + 7]
+        up = 1 - 2 * (x * x + y * y)  # the z component of the block's z axis
+        return math.acos(max(-1.0, min(1.0, up)))
 
     def planning_state(self) -> np.ndarray:
         """The planning state: the block pose ``[x, y, θ]``."""
@@ -391,6 +410,7 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
             pose = self.start + self.np_random.uniform(-1, 1, 3) * self.start_noise
         self.data.qpos[:_ARM_JOINTS] = self._home
         self.data.ctrl[:_ARM_JOINTS] = self._home
+        self._theta = (float(pose[2]) + math.pi) % (2 * math.pi) - math.pi
         self._set_block(pose)
         self.data.mocap_pos[self._target_mocap] = [self.target[0], self.target[1], 0.0005]
         self.data.mocap_quat[self._target_mocap] = [math.cos(self.target[2] / 2), 0, 0, math.sin(self.target[2] / 2)]
@@ -410,21 +430,26 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         applied = np.clip(requested, PUSH_ACTION_LOW, PUSH_ACTION_HIGH)
         clipped = bool(np.any(applied != requested))
         contact, direction = self.push_line(applied)
-        start, start_limited = self._within_reach(contact - self.approach_distance * direction)
-        end, end_limited = self._within_reach(contact + applied[2] * self.max_push_length * direction)
-        above = 0.16
-        self._move(np.array([*start, above]), self.move_speed)
-        self._move(np.array([*start, self.push_height]), self.move_speed / 2)
-        self._move(np.array([*end, self.push_height]), self.push_speed)
-        self._move(np.array([*end, above]), self.move_speed / 2)
-        self._hold(self.settle_time)
+        start = contact - self.approach_distance * direction
+        reachable = self._reachable(start)
+        reach_limited = not reachable
+        if reachable:  # otherwise the arm cannot start this push: it stays put and the block does not move
+            end, reach_limited = self._reachable_end(
+                start, direction, self.approach_distance + applied[2] * self.max_push_length)
+            above = 0.16
+            self._move(np.array([*start, above]), self.move_speed)
+            self._move(np.array([*start, self.push_height]), self.move_speed / 2)
+            self._move(np.array([*end, self.push_height]), self.push_speed)
+            self._move(np.array([*end, above]), self.move_speed / 2)
+            self._hold(self.settle_time)
         self.pushes += 1
         pose = self.block_pose()
+        self._theta = pose[2]
         cost = self.push_cost(pose)
-        out = not (_WORKSPACE_X[0] <= pose[0] <= _WORKSPACE_X[1] and abs(pose[1]) <= _WORKSPACE_Y) \
-            or self.data.qpos[self._block_qpos + 2] < 0
-        info = {"action": applied.astype(np.float32), "action_clipped": clipped,
-                "reach_limited": start_limited or end_limited, "block_pose": pose, "cost": cost,
+        tipped = self._block_tilt() > _TIPPED
+        out = not (_WORKSPACE_X[0] <= pose[0] <= _WORKSPACE_X[1] and abs(pose[1]) <= _WORKSPACE_Y) or tipped
+        info = {"action": applied.astype(np.float32), "action_clipped": clipped, "pushed": reachable,
+                "reach_limited": reach_limited, "block_tipped": tipped, "block_pose": pose, "cost": cost,
                 "tip_position": self.tip_position(), "distance_error": float(np.linalg.norm(pose[:2] - self.target[:2]))}
         return self._observation(), -cost, bool(out), False, info
 
