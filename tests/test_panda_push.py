@@ -204,3 +204,28 @@ def test_short_push_run_through_the_cli(tmp_path):
     assert len(record["series"]["distance_error_mm"]) == 3
     assert record["metrics"]["distance_error_mm"] == pytest.approx(record["series"]["distance_error_mm"][-1])
     assert np.asarray(record["series"]["state"]).shape == (2, 3)
+
+
+def test_push_report_pairs_rows_at_equal_gradient_noise_and_draws_fig_6(tmp_path):
+    from hydra import compose, initialize_config_module
+
+    from soppi_gym.experiments.app import run_experiment
+    from soppi_gym.experiments.report import write_report
+
+    agents = ("mppi", "soppi", "stein_mpc_autograd", "soppi_noisy", "stein_mpc_noisy")
+    for agent in agents:
+        for seed in (0, 1):
+            overrides = [f"agent={agent}", "env=panda_push", "episode_steps=1", "agent.num_samples=16",
+                         "gradient_iterations=2", f"seed={seed}", "progress=false"]
+            with initialize_config_module(config_module="soppi_gym.hydra_configs", version_base="1.3"):
+                cfg = compose(config_name="config", overrides=overrides)
+            run_experiment(cfg, tmp_path / f"{agent}_{seed}")
+    report = write_report(tmp_path).read_text()
+    assert "distance_error_mm" in report and "overshoot_mm" in report
+    assert (tmp_path / "push_distance.png").is_file()
+    pairs = [line for line in report.splitlines() if "Welch p" in line]
+    noisy = [line for line in pairs if line.startswith("| SOPPI") and "σ=1" in line.split(" vs ")[0]]
+    # noisy SOPPI is compared with noisy Stein MPC and with MPPI, never with noise-free Stein MPC
+    assert any("Stein MPC" in line.split(" vs ")[1] and "σ=1" in line.split(" vs ")[1] for line in noisy)
+    assert any("MPPI" in line.split(" vs ")[1] for line in noisy)
+    assert not any("Stein MPC" in line.split(" vs ")[1] and "σ=1" not in line.split(" vs ")[1] for line in noisy)

@@ -12,6 +12,7 @@ episode_steps: null     # stop after this many env steps (null: the env's own ep
 name: default           # the sweep's folder: multirun/<name>/
 overwrite: false        # rerun even when the run's result.json exists
 progress: true          # progress bar of the episode
+gradient_iterations: null  # iterations per step of the gradient baselines (*_autograd; null: their default, 100)
 gradient_noise: 1.0     # std of the Gaussian noise the *_noisy agents add to every gradient (the paper's noisy trials)
 objective: null         # a metric name: each job returns it as a float (for hydra/sweeper=optuna)
 report:
