@@ -16,7 +16,7 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
-import soppi_gym  # noqa: F401
+import soppi_gym
 from soppi_gym import MPPIAgent, SOPPIAgent
 from soppi_gym.costs.push import push_cost
 from soppi_gym.envs.panda_push import (
@@ -41,7 +41,7 @@ def env():
 def _push(env, pose, action):
     env.reset(options={"block_pose": pose})
     before = env.block_pose()
-    _, reward, terminated, truncated, info = env.step(np.asarray(action, dtype=np.float32))
+    _, reward, terminated, _truncated, info = env.step(np.asarray(action, dtype=np.float32))
     return env.block_pose() - before, reward, terminated, info
 
 
@@ -89,7 +89,7 @@ def test_off_centre_pushes_turn_the_block_opposite_ways(env):
 
 def test_actions_outside_the_bounds_are_clipped_and_reported(env):
     env.reset()
-    observation, reward, terminated, truncated, info = env.step(np.array([3.0, -4.0, 2.0], dtype=np.float32))
+    observation, reward, _terminated, _truncated, info = env.step(np.array([3.0, -4.0, 2.0], dtype=np.float32))
     assert info["action_clipped"]
     np.testing.assert_allclose(info["action"], [1.0, -math.pi / 2, 1.0], rtol=1e-6)
     assert np.all(np.isfinite(observation)) and math.isfinite(reward)

@@ -20,9 +20,9 @@ of the pusher tip (position, and the tip pointing down; yaw is free) along the p
 the arm, and sends the joint targets to the Panda's position actuators.
 
 State, observation and reward: the block pose ``[x, y, θ]`` (world frame, metres, radians; θ the yaw,
-starting in (−π, π] and continuous over the episode) is the planning state; the observation is ``[x, y, θ, x*, y*, θ*]`` (block pose, then
-the target's). Reward = −(push cost of the pose after the push) (:func:`soppi_gym.costs.push.push_cost`).
-An action outside the bounds is clipped; ``info["action_clipped"]`` says so and ``info["action"]`` is
+starting in (−π, π] and continuous over the episode) is the planning state; the observation is
+``[x, y, θ, x*, y*, θ*]`` (block pose, then the target's). Reward = −(push cost of the pose after the
+push) (:func:`soppi_gym.costs.push.push_cost`). An action outside the bounds is clipped; ``info["action_clipped"]`` says so and ``info["action"]`` is
 what was executed. A push whose start the arm cannot reach (:data:`REACH`) is not executed
 (``info["pushed"]`` is False), and a push line is cut where it leaves the reach (``info["reach_limited"]``).
 The episode terminates when the block leaves the workspace or tips over.
@@ -50,8 +50,8 @@ __all__ = [
     "PANDA_PUSH_HYPERPARAMETERS",
     "PUSH_ACTION_HIGH",
     "PUSH_ACTION_LOW",
-    "SHIPPED_PUSH_DYNAMICS",
     "REACH",
+    "SHIPPED_PUSH_DYNAMICS",
     "PandaPushEnv",
     "franka_assets_dir",
 ]
@@ -362,7 +362,7 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
 
     def _block_tilt(self) -> float:
         """The angle (rad) between the block's up axis and the world's."""
-        w, x, y, z = self.data.qpos[self._block_qpos + 3 : self._block_qpos + 7]
+        _w, x, y, _z = self.data.qpos[self._block_qpos + 3 : self._block_qpos + 7]
         up = 1 - 2 * (x * x + y * y)  # the z component of the block's z axis
         return math.acos(max(-1.0, min(1.0, up)))
 
@@ -450,7 +450,8 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         out = not (_WORKSPACE_X[0] <= pose[0] <= _WORKSPACE_X[1] and abs(pose[1]) <= _WORKSPACE_Y) or tipped
         info = {"action": applied.astype(np.float32), "action_clipped": clipped, "pushed": reachable,
                 "reach_limited": reach_limited, "block_tipped": tipped, "block_pose": pose, "cost": cost,
-                "tip_position": self.tip_position(), "distance_error": float(np.linalg.norm(pose[:2] - self.target[:2]))}
+                "tip_position": self.tip_position(),
+                "distance_error": float(np.linalg.norm(pose[:2] - self.target[:2]))}
         return self._observation(), -cost, bool(out), False, info
 
     def render(self) -> np.ndarray | None:

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["main", "replay_pushes", "render_states", "save_strip"]
+__all__ = ["main", "render_states", "replay_pushes", "save_strip"]
 
 
 def render_states(env_config: dict[str, Any], states: np.ndarray, indices: list[int], width: int = 320,

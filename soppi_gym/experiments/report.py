@@ -187,9 +187,9 @@ def _same_gradient_noise(a: Row, b: Row) -> bool:
 
 
 def default_comparisons(rows: Sequence[Row], across_k: bool = True) -> list[tuple[str, str]]:
-    """SOPPI vs every other planner at equal K and H (and equal gradient noise; MPPI matches any), and (``across_k``) SOPPI at its smallest K vs the
-    others at their largest K (the paper's Table I tests), each within one task (env settings and
-    episode length)."""
+    """SOPPI vs every other planner at equal K and H (and equal gradient noise; MPPI matches any), and
+    (``across_k``) SOPPI at its smallest K vs the others at their largest K (the paper's Table I tests),
+    each within one task (env settings and episode length)."""
     pairs = []
     for task in dict.fromkeys(r.task for r in rows):
         soppi = [r for r in rows if r.agent == "soppi" and r.task == task]

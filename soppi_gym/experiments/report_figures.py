@@ -13,8 +13,15 @@ import numpy as np
 
 from soppi_gym.experiments.metrics import wrap_angle_np
 
-__all__ = ["draw_figures", "plot_first_actions", "plot_metric_vs_samples", "plot_pendulum_bands", "plot_response_bands",
-           "plot_push_distance", "plot_walker_heights"]
+__all__ = [
+    "draw_figures",
+    "plot_first_actions",
+    "plot_metric_vs_samples",
+    "plot_pendulum_bands",
+    "plot_push_distance",
+    "plot_response_bands",
+    "plot_walker_heights",
+]
 
 _VS_K_METRICS = ("mse_theta", "ts_theta_5", "ts_theta_10", "mse_x", "return", "walking_time")
 
