@@ -23,8 +23,9 @@ State, observation and reward: the block pose ``[x, y, θ]`` (world frame, metre
 starting in (−π, π] and continuous over the episode) is the planning state; the observation is
 ``[x, y, θ, x*, y*, θ*]`` (block pose, then the target's). Reward = −(push cost of the pose after the
 push) (:func:`soppi_gym.costs.push.push_cost`). An action outside the bounds is clipped;
-``info["action_clipped"]`` says so and ``info["action"]`` is what was executed. A push whose start the arm cannot reach (:data:`REACH`) is not executed
-(``info["pushed"]`` is False), and a push line is cut where it leaves the reach (``info["reach_limited"]``).
+``info["action_clipped"]`` says so and ``info["action"]`` is what was executed. A push whose start the
+arm cannot reach (:data:`REACH`) is not executed (``info["pushed"]`` is False), and a push line is cut
+where it leaves the reach (``info["reach_limited"]``).
 The episode terminates when the block leaves the workspace or tips over.
 
 Planning: :meth:`PandaPushEnv.planning_task` plans with the shipped learned recurrent model of the block
