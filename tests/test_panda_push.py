@@ -22,7 +22,6 @@ from soppi_gym.costs.push import push_cost
 from soppi_gym.envs.panda_push import (
     PUSH_ACTION_HIGH,
     PUSH_ACTION_LOW,
-    REACH,
     SHIPPED_PUSH_DYNAMICS,
     PandaPushEnv,
     franka_assets_dir,
@@ -111,9 +110,20 @@ def test_reward_is_minus_the_push_cost_and_observation_holds_pose_and_target(env
 
 
 def test_pushes_are_cut_to_the_arms_reach(env):
-    _, _, _, info = _push(env, (0.8, 0.0, 0.0), (0.0, 0.0, 1.0))
-    assert info["reach_limited"]
-    assert np.linalg.norm(env.tip_position()[:2]) <= REACH[1] + 0.01
+    moved, _, _, info = _push(env, (0.8, 0.0, 0.0), (0.0, 0.0, 1.0))
+    assert info["pushed"] and info["reach_limited"]
+    assert 0.0 < moved[0] < 0.07  # cut short at the reach
+    # a block beyond the reach cannot be pushed back: the arm does not start the push
+    moved, _, _, info = _push(env, (0.9, 0.0, 0.0), (0.0, 0.0, 1.0))
+    assert not info["pushed"] and np.abs(moved).max() < 1e-6
+
+
+def test_yaw_is_continuous_across_pi(env):
+    # an off-centre push turns the block by ~0.7 rad; from θ = −π + 0.02 clockwise it must go below −π
+    moved, _, _, _ = _push(env, (0.55, 0.0, -math.pi + 0.02), (1.0, 0.0, 1.0))
+    assert -1.0 < moved[2] < -0.3 and env.block_pose()[2] < -math.pi
+    moved, _, _, _ = _push(env, (0.55, 0.0, math.pi - 0.02), (-1.0, 0.0, 1.0))
+    assert 0.3 < moved[2] < 1.0 and env.block_pose()[2] > math.pi
 
 
 def test_bad_constructor_arguments_name_the_parameter():
