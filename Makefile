@@ -47,7 +47,7 @@ walker-assets: $(STAMP)
 
 push-assets: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m soppi_gym.train_dynamics env=panda_push 'env.kwargs={random_start:true}' \
-	    num_steps=12000 action_smoothing=0.0 history=2 epochs=60 batch_size=128 progress=false \
+	    num_steps=12000 workers=2 action_smoothing=0.0 history=2 epochs=60 batch_size=128 progress=false \
 	    out=soppi_gym/assets/dynamics/panda_push.pt hydra.run.dir=logs/train_dynamics/panda_push_shipped
 	cp logs/train_dynamics/panda_push_shipped/train_result.json soppi_gym/assets/dynamics/panda_push_train_result.json
 

@@ -1,9 +1,10 @@
 """``python -m soppi_gym.train_dynamics env=… num_steps=…``: learn the one-step model SOPPI takes its
 gradients from where the simulator is not differentiable (``gradients=learned``).
 
-Records transitions of the simulator state ``x = [qpos, qvel, act]`` (random actions and/or a saved SB3
-policy with noise), trains a :class:`~soppi_gym.models.learned.RecurrentDynamicsModel`, and writes
-``dynamics.pt`` (loads with ``torch.load(weights_only=True)``) and ``train_result.json`` (the config,
+Records transitions of the planning state (the simulator state ``x = [qpos, qvel, act]``, or the env's own
+``planning_state()``, e.g. the pushing task's block pose) with random actions and/or a saved SB3 policy
+with noise, in ``workers`` processes in parallel; trains a
+:class:`~soppi_gym.models.learned.RecurrentDynamicsModel`; and writes ``dynamics.pt`` (loads with ``torch.load(weights_only=True)``) and ``train_result.json`` (the config,
 the held-out one-step errors of the model and of the zero-change baseline, seconds) into the run folder
 ``logs/train_dynamics/<env>_<seed>/`` (or ``out=``).
 """
@@ -37,6 +38,43 @@ def _policy(path: str, noise: float) -> Any:
     return act
 
 
+def _collect(env_config: dict[str, Any], num_steps: int, policy: str, policy_noise: float, seed: int,
+             action_smoothing: float, progress: bool) -> Any:
+    """One worker's share of the data (a separate process when ``workers > 1``)."""
+    import torch
+
+    from soppi_gym.experiments.app import make_env
+    from soppi_gym.models.learned import collect_transitions
+
+    torch.set_num_threads(1)
+    env = make_env(env_config)
+    act = None if policy == "random" else _policy(policy, policy_noise)
+    try:
+        return collect_transitions(env, num_steps, policy=act, seed=seed, action_smoothing=action_smoothing,
+                                   progress=progress)
+    finally:
+        env.close()
+
+
+def _collect_all(config: dict[str, Any], num_steps: int, policy: str, seed: int, progress: bool) -> Any:
+    """``num_steps`` transitions, split over ``config["workers"]`` processes (worker ``i`` seeds its episodes
+    from ``seed + 10000·i``, so the workers' episodes differ); one worker collects in this process."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from soppi_gym.models.learned import Transitions
+
+    workers = min(config["workers"], num_steps)
+    if workers == 1:
+        return _collect(config["env"], num_steps, policy, config["policy_noise"], seed, config["action_smoothing"],
+                        progress)
+    shares = [num_steps // workers + (1 if i < num_steps % workers else 0) for i in range(workers)]
+    with ProcessPoolExecutor(workers) as pool:
+        futures = [pool.submit(_collect, config["env"], share, policy, config["policy_noise"], seed + 10_000 * i,
+                               config["action_smoothing"], progress and i == 0) for i, share in enumerate(shares)]
+        parts = [future.result() for future in futures]
+    return Transitions([s for part in parts for s in part.states], [a for part in parts for a in part.actions])
+
+
 def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     """Collect, train, evaluate and save as ``cfg`` says (see the module docstring); returns the summary."""
     from soppi_gym.experiments.app import make_env
@@ -44,7 +82,6 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     from soppi_gym.models.learned import (
         RecurrentDynamicsModel,
         Transitions,
-        collect_transitions,
         one_step_errors,
         split_episodes,
         train_model,
@@ -58,15 +95,15 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
         raise ValueError(f"random_steps must be an integer >= 0, got {config['random_steps']!r}")
     output_dir = Path(output_dir)
     out = Path(config["out"]) if config.get("out") else output_dir / "dynamics.pt"
+    config.setdefault("workers", 1)
+    if not isinstance(config["workers"], int) or config["workers"] < 1:
+        raise ValueError(f"workers must be a positive integer, got {config['workers']!r}")
     env = make_env(config["env"])
     progress = bool(config.get("progress", True))
     started = time.time()
-    policy = None if config["policy"] == "random" else _policy(config["policy"], config["policy_noise"])
-    data = collect_transitions(env, config["num_steps"], policy=policy, seed=config["seed"],
-                               action_smoothing=config["action_smoothing"], progress=progress)
+    data = _collect_all(config, config["num_steps"], config["policy"], config["seed"], progress)
     if config["random_steps"]:
-        extra = collect_transitions(env, config["random_steps"], seed=config["seed"] + 1_000_000,
-                                    action_smoothing=config["action_smoothing"], progress=progress)
+        extra = _collect_all(config, config["random_steps"], "random", config["seed"] + 1_000_000, progress)
         data = Transitions(data.states + extra.states, data.actions + extra.actions)
     train_data, held_out = split_episodes(data, config["held_out"])
     collect_seconds = time.time() - started

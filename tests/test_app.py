@@ -204,7 +204,7 @@ def test_sb3_model_trains_and_runs_through_the_same_runner(tmp_path):
 def test_learned_dynamics_train_and_plan_through_the_app(tmp_path):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     train = subprocess.run([sys.executable, "-m", "soppi_gym.train_dynamics", "env=inverted_pendulum",
-                            "num_steps=600", "epochs=3", "hidden_size=16", "progress=false"],
+                            "num_steps=600", "workers=2", "epochs=3", "hidden_size=16", "progress=false"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert train.returncode == 0, train.stderr[-3000:]
     run_dir = tmp_path / "logs" / "train_dynamics" / "inverted_pendulum_0"

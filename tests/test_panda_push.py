@@ -239,3 +239,15 @@ def test_push_report_pairs_rows_at_equal_gradient_noise_and_draws_fig_6(tmp_path
     assert any("Stein MPC" in line.split(" vs ")[1] and "σ=1" in line.split(" vs ")[1] for line in noisy)
     assert any("MPPI" in line.split(" vs ")[1] for line in noisy)
     assert not any("Stein MPC" in line.split(" vs ")[1] and "σ=1" not in line.split(" vs ")[1] for line in noisy)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("agent_class", [MPPIAgent, SOPPIAgent])
+def test_planners_push_the_block_to_the_target_within_3_cm(agent_class):
+    from soppi_gym.experiments.runner import run_episode
+
+    env = gym.make("soppi_gym/PandaPush-v0")
+    episode = run_episode(agent_class(env, seed=0), env, seed=0)
+    metrics = push_metrics(episode.states, (0.8, 0.0, 0.0))
+    assert metrics["distance_error_mm"] < 30, metrics
+    env.close()

@@ -258,6 +258,8 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         self._home = self._solve_home()
         kp = self.model.actuator_gainprm[:_ARM_JOINTS, 0]
         self._servo_lag = self.model.dof_damping[:_ARM_JOINTS] / kp
+        force_limit = self.model.actuator_forcerange[:_ARM_JOINTS, 1]
+        self._joint_speed_limit = 0.7 * force_limit / self.model.dof_damping[:_ARM_JOINTS]
         self._renderer: Any = None
 
         self.action_space = spaces.Box(PUSH_ACTION_LOW, PUSH_ACTION_HIGH, dtype=np.float32)
@@ -313,16 +315,29 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         return self.data.site_xpos[self._tip].copy()
 
     def _move(self, goal: np.ndarray, speed: float) -> None:
-        """Drive the tip along a straight line to ``goal`` at ``speed``, then hold it there briefly."""
+        """Drive the tip along a straight line to ``goal`` at up to ``speed`` (smooth start and stop), slower
+        where a joint would exceed the speed its servo sustains (the Panda model's joint damping times that
+        speed must stay under the actuator's force limit; near full reach the elbow would otherwise lag)."""
         dt = self.model.opt.timestep * self.control_substeps
         start = self._command_tip.copy()
         distance = float(np.linalg.norm(goal - start))
-        ticks = max(1, math.ceil(distance / (speed * dt)))
-        for i in range(1, ticks + 1):
-            s = i / ticks
-            s = s * s * (3 - 2 * s)  # smooth start and stop
-            self._track(start + s * (goal - start))
+        nominal = 1.0 / max(1, math.ceil(distance / (speed * dt)))  # progress per tick at full speed
+        progress = 0.0
+        while progress < 1.0:
+            step = min(nominal, 1.0 - progress)
+            candidate = self._ik_step(self._command_q, self._on_line(start, goal, progress + step))
+            ratio = float(np.max(np.abs(candidate - self._command_q) / dt / self._joint_speed_limit))
+            if ratio > 1.0:
+                step /= ratio
+                candidate = self._ik_step(self._command_q, self._on_line(start, goal, progress + step))
+            progress += step
+            self._apply(candidate)
         self._command_tip = goal.copy()
+
+    @staticmethod
+    def _on_line(start: np.ndarray, goal: np.ndarray, progress: float) -> np.ndarray:
+        s = min(progress, 1.0)
+        return start + s * s * (3 - 2 * s) * (goal - start)
 
     def _reachable(self, point: np.ndarray) -> bool:
         radius = float(np.linalg.norm(point - self._base[:2]))
@@ -340,11 +355,14 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         return points[max(outside[0] - 1, 0)], True
 
     def _track(self, tip: np.ndarray) -> None:
-        previous = self._command_q
-        self._command_q = self._ik_step(previous, tip)
+        self._apply(self._ik_step(self._command_q, tip))
+
+    def _apply(self, command: np.ndarray) -> None:
+        """Send the joint targets ``command`` and step the physics for one control tick."""
+        velocity = (command - self._command_q) / (self.model.opt.timestep * self.control_substeps)
+        self._command_q = command
         # position servos with joint damping d lag a moving target by (d / kp)·q̇: lead the target by as much
-        velocity = (self._command_q - previous) / (self.model.opt.timestep * self.control_substeps)
-        self.data.ctrl[:_ARM_JOINTS] = self._command_q + self._servo_lag * velocity
+        self.data.ctrl[:_ARM_JOINTS] = command + self._servo_lag * velocity
         mujoco.mj_step(self.model, self.data, nstep=self.control_substeps)
 
     def _hold(self, seconds: float) -> None:

@@ -19,6 +19,7 @@ batch_size: 256
 learning_rate: 0.001
 held_out: 0.2           # fraction of episodes kept out of training for the reported error
 seed: 0
+workers: 1              # processes collecting the data in parallel (each with its own env and seeds)
 out: null               # the weights file (null: dynamics.pt in the run folder)
 progress: true
 
