@@ -4,9 +4,10 @@ gradients from where the simulator is not differentiable (``gradients=learned``)
 Records transitions of the planning state (the simulator state ``x = [qpos, qvel, act]``, or the env's own
 ``planning_state()``, e.g. the pushing task's block pose) with random actions and/or a saved SB3 policy
 with noise, in ``workers`` processes in parallel; trains a
-:class:`~soppi_gym.models.learned.RecurrentDynamicsModel`; and writes ``dynamics.pt`` (loads with ``torch.load(weights_only=True)``) and ``train_result.json`` (the config,
-the held-out one-step errors of the model and of the zero-change baseline, seconds) into the run folder
-``logs/train_dynamics/<env>_<seed>/`` (or ``out=``).
+:class:`~soppi_gym.models.learned.RecurrentDynamicsModel`; and writes ``dynamics.pt`` (loads with
+``torch.load(weights_only=True)``) and ``train_result.json`` (the config, the held-out one-step errors of the
+model and of the zero-change baseline, seconds) into the run folder ``logs/train_dynamics/<env>_<seed>/``
+(or ``out=``).
 """
 
 from __future__ import annotations
