@@ -68,11 +68,17 @@ SHIPPED_PUSH_DYNAMICS = Path(__file__).resolve().parent.parent / "assets" / "dyn
 PANDA_PUSH_HYPERPARAMETERS: dict[str, Any] = {
     "num_samples": 1000,
     "horizon": 10,
-    "noise_sigma": (0.5, 0.5, 0.3),
-    "temperature": 1.0,
+    "noise_sigma": (0.3, 0.3, 0.2),
+    "temperature": 0.01,
+    "svgd_step_size": 0.1,
 }
 """Planner defaults (the same for every planner): the paper's K=1000 and H=10 pushes; σ per action dim
-and λ=1 (on the push cost's scale, 100 per m²)."""
+``(p, φ, ℓ)`` and λ tuned on MPPI (``+experiment=tune_push``, seeds 100-103, mean end distance error in mm:
+σ = (0.15, 0.15, 0.1) 26/26 at λ = 0.01/0.1; σ = (0.3, 0.3, 0.2) 10.7/11.5/10.8 at λ = 0.01/0.1/1, the
+smallest angle error and no overshoot at λ = 0.01; σ = (0.5, 0.5, 0.3) 23.0 and (0.8, 0.8, 0.5) 31.7 at λ = 1).
+SOPPI's ε tuned the same way: 0.01 -> 12.3, 0.1 -> 9.0, 1.0 -> 12.7 mm. (The gradient baselines' step sizes
+are in the Hydra hyperparams files: Stein MPC's default 0.05 was best of 0.01/0.05/0.2, 4.7/4.3/5.4 mm;
+SVG-MPPI's guide step 0.2, 9.9/6.5/3.9 mm.)"""
 
 _BLOCK_HALF = 0.05
 REACH = (0.3, 0.78)
