@@ -139,7 +139,7 @@ def test_registered_env_checks_pickles_and_renders_headless():
     os.environ.setdefault("MUJOCO_GL", "egl")
     env = gym.make("soppi_gym/PandaPush-v0", render_mode="rgb_array", width=160, height=120)
     check_env(env.unwrapped, skip_render_check=True)
-    assert env.spec.max_episode_steps == 12
+    assert env.spec.max_episode_steps == 20
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (120, 160, 3) and frame.std() > 1
@@ -233,6 +233,7 @@ def test_push_report_pairs_rows_at_equal_gradient_noise_and_draws_fig_6(tmp_path
     report = write_report(tmp_path).read_text()
     assert "distance_error_mm" in report and "overshoot_mm" in report
     assert (tmp_path / "push_distance.png").is_file()
+    assert not (tmp_path / "first_actions.png").exists()  # a 1-D action figure (the cart-pole's)
     pairs = [line for line in report.splitlines() if "Welch p" in line]
     noisy = [line for line in pairs if line.startswith("| SOPPI") and "σ=1" in line.split(" vs ")[0]]
     # noisy SOPPI is compared with noisy Stein MPC and with MPPI, never with noise-free Stein MPC

@@ -24,5 +24,5 @@ if "soppi_gym/PandaPush-v0" not in registry:
     register(
         id="soppi_gym/PandaPush-v0",
         entry_point="soppi_gym.envs.panda_push:PandaPushEnv",
-        max_episode_steps=12,
-    )  # 12 pushes
+        max_episode_steps=20,
+    )  # 20 pushes: the sampling planners need ~10 to reach the target, then settle

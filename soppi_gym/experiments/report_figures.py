@@ -100,11 +100,19 @@ def _weighted_density(values: np.ndarray, weights: np.ndarray, grid: np.ndarray,
     return (np.exp(-0.5 * z**2) @ weights) / (bandwidth * math.sqrt(2 * math.pi))
 
 
+def _first_actions_1d(run: dict[str, Any]) -> dict[str, Any]:
+    # the recorded candidate first actions of a run with a 1-D action (the cart-pole's force); {} otherwise
+    records = run.get("first_actions") or {}
+    one_dim = all(np.asarray(r["actions"]).ndim == 1 or np.asarray(r["actions"]).shape[-1] == 1
+                  for r in records.values())
+    return records if one_dim else {}
+
+
 def plot_first_actions(rows: Sequence[Any], path: Path) -> Path | None:
-    """Weighted densities of the candidate first actions (first action dim) at each recorded step,
-    pooled over seeds, one panel row per K. Step 0 is the same state for every planner; later steps
+    """Weighted densities of the candidate first actions at each recorded step, pooled over seeds, one
+    panel row per K, for runs with a 1-D action. Step 0 is the same state for every planner; later steps
     are matched times."""
-    steps = sorted({int(k) for row in rows for run in row.runs for k in (run.get("first_actions") or {})})
+    steps = sorted({int(k) for row in rows for run in row.runs for k in _first_actions_1d(run)})
     if not steps:
         return None
     ks = sorted({row.num_samples for row in rows if row.num_samples is not None}) or [None]
@@ -120,7 +128,7 @@ def plot_first_actions(rows: Sequence[Any], path: Path) -> Path | None:
                     continue
                 values, weights = [], []
                 for run in row.runs:
-                    record = (run.get("first_actions") or {}).get(str(step))
+                    record = _first_actions_1d(run).get(str(step))
                     if record and record["weights"]:
                         w = np.asarray(record["weights"], dtype=np.float64)
                         values.append(np.asarray(record["actions"], dtype=np.float64).reshape(len(w), -1)[:, 0])

@@ -2,7 +2,7 @@
 # The paper's Table II: MPPI, Stein MPC, SVG-MPPI and SOPPI push the block from (0.4, 0, π/5) to (0.8, 0, 0)
 # with K=1000 and H=10 pushes, planning on the shipped learned push model (rollouts and gradients), each
 # gradient planner also with Gaussian noise of std gradient_noise on every gradient ("Noisy ..." rows);
-# 20 paired seeds, 12 pushes per trial. The gradient baselines run the paper's 100 iterations per control
+# 20 paired seeds, 20 pushes per trial. The gradient baselines run the paper's 100 iterations per control
 # step (their autograd default); the whole sweep takes ~10 min on 2 cores.
 #   python -m soppi_gym +experiment=paper_push
 #   python -m soppi_gym.report multirun/paper_push --out results/paper_push
