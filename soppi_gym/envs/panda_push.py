@@ -73,12 +73,12 @@ PANDA_PUSH_HYPERPARAMETERS: dict[str, Any] = {
     "svgd_step_size": 0.1,
 }
 """Planner defaults (the same for every planner): the paper's K=1000 and H=10 pushes; σ per action dim
-``(p, φ, ℓ)`` and λ tuned on MPPI (``+experiment=tune_push``, seeds 100-103, mean end distance error in mm:
-σ = (0.15, 0.15, 0.1) 26/26 at λ = 0.01/0.1; σ = (0.3, 0.3, 0.2) 10.7/11.5/10.8 at λ = 0.01/0.1/1, the
-smallest angle error and no overshoot at λ = 0.01; σ = (0.5, 0.5, 0.3) 23.0 and (0.8, 0.8, 0.5) 31.7 at λ = 1).
-SOPPI's ε tuned the same way: 0.01 -> 12.3, 0.1 -> 9.0, 1.0 -> 12.7 mm. (The gradient baselines' step sizes
-are in the Hydra hyperparams files: Stein MPC's default 0.05 was best of 0.01/0.05/0.2, 4.7/4.3/5.4 mm;
-SVG-MPPI's guide step 0.2, 9.9/6.5/3.9 mm.)"""
+``(p, φ, ℓ)`` and λ tuned on MPPI (``+experiment=tune_push``: seeds 100-103, 20 pushes, mean end distance
+error in mm at λ = 0.01 / 0.1 / 1: σ = (0.15, 0.15, 0.1) 25.4 / 24.5 / 27.2; σ = (0.3, 0.3, 0.2)
+10.2 / 11.5 / 10.8; σ = (0.5, 0.5, 0.3) 11.3 / 16.1 / 23.0). SOPPI's ε tuned the same way: 0.01 / 0.1 / 1
+gave 10.1 / 8.7 / 12.4 mm. The gradient baselines' step sizes are in the Hydra hyperparams files: Stein
+MPC's default 0.05 was the best of 0.01 / 0.05 / 0.2 (4.7 / 4.3 / 5.4 mm), SVG-MPPI's guide step 0.2 the
+best of the same three (8.5 / 5.4 / 3.6 mm)."""
 
 _BLOCK_HALF = 0.05
 REACH = (0.3, 0.78)
