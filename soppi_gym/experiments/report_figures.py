@@ -281,15 +281,16 @@ def plot_push_distance(rows: Sequence[Any], path: Path) -> Path | None:
         return None
     plt = _pyplot()
     fig, (ax, zoom) = plt.subplots(1, 2, figsize=(10, 3.6))
+    colors = plt.get_cmap("tab10" if len(data) <= 10 else "tab20")
     for index, (row, values) in enumerate(data):
         pushes = np.arange(values.shape[1])
         median = np.median(values, axis=0)
         low, high = np.percentile(values, 25, axis=0), np.percentile(values, 75, axis=0)
-        style = "--" if "gradient_noise" in row.label else "-"
+        style = "--" if "gradient noise" in row.label else "-"
+        color = colors(index % colors.N)
         for axis in (ax, zoom):
-            axis.plot(pushes, median, label=f"{row.label} (n={len(values)})", color=f"C{index % 10}", ls=style,
-                      lw=1.3)
-            axis.fill_between(pushes, low, high, color=f"C{index % 10}", alpha=0.1, lw=0)
+            axis.plot(pushes, median, label=f"{row.label} (n={len(values)})", color=color, ls=style, lw=1.3)
+            axis.fill_between(pushes, low, high, color=color, alpha=0.1, lw=0)
     for axis in (ax, zoom):
         axis.set_xlabel("push")
         axis.grid(alpha=0.3)
