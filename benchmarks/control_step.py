@@ -12,6 +12,7 @@ of its own (peak RSS is a per-process high-water mark).
     python benchmarks/control_step.py              # K in {100, 500, 1000, 4000}
     python benchmarks/control_step.py --planners mppi soppi_m1_binned --sizes 1000 4000 16384   # K^a fits
     python benchmarks/control_step.py --planners mppi soppi_m1_binned --sizes 1000 --horizons 20 40 80 160
+    python benchmarks/control_step.py --planners mppi soppi_m1_binned soppi_m1_binned_compiled --sizes 500 1000
 
 Prints a table, one JSON line per case and the issue's target ratios.
 """
@@ -28,7 +29,8 @@ import time
 from collections.abc import Callable
 
 PLANNERS = ("mppi", "mppi_compiled", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_full_median",
-            "soppi_m1_binned", "stein_mpc_score", "stein_mpc_autograd", "svg_mppi_score", "svg_mppi_autograd",
+            "soppi_m1_binned", "soppi_m1_compiled", "soppi_m1_binned_compiled",
+            "stein_mpc_score", "stein_mpc_autograd", "svg_mppi_score", "svg_mppi_autograd",
             "pytorch_mppi")
 DEFAULT_PLANNERS = ("mppi", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_binned", "stein_mpc_score",
                     "svg_mppi_score", "pytorch_mppi")
@@ -77,9 +79,10 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
         M = int(name.split("_m")[1][0])
         # soppi_m1_full_median: the median heuristic over all K² pairs at every step, to show its cost
         subsample = K if name.endswith("full_median") else 128
-        kernel = "binned" if name.endswith("binned") else "exact"  # soppi_m1_binned: the O(K + bins) kernel
-        planner = SOPPIPlanner(SOPPIConfig(**common, svgd_steps=M, median_subsample=subsample, kernel=kernel),
-                               dynamics, cost)
+        kernel = "binned" if "binned" in name else "exact"  # soppi_m1_binned: the O(K + bins) kernel
+        compiled = name.endswith("compiled")  # *_compiled: the SVGD step torch.compile'd (no phase split)
+        planner = SOPPIPlanner(SOPPIConfig(**common, svgd_steps=M, median_subsample=subsample, kernel=kernel,
+                                           compile=compiled), dynamics, cost)
 
         def timed(fn, key):
             def wrapper(*args):
@@ -89,6 +92,14 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
                 return out
             return wrapper
 
+        if compiled:
+            state = planner.initial_state()
+
+            def compiled_step() -> None:
+                nonlocal state
+                _, state = planner.plan(x0, state)
+
+            return compiled_step
         gradient = planner.gradient
         planner.gradient = timed(gradient, "gradient")
         # time the kernel through this planner's own svgd_step: median + direction
@@ -220,7 +231,7 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="*", help="override the list of K")
     parser.add_argument("--planners", nargs="*", default=list(DEFAULT_PLANNERS), choices=PLANNERS,
                         help="cases to run (soppi_m1_full_median and the *_autograd modes, seconds a step, "
-                        "and mppi_compiled, ~50 s of compiling, are opt-in)")
+                        "and the *_compiled cases, 10-50 s of compiling, are opt-in)")
     parser.add_argument("--horizon", type=int, default=80)
     parser.add_argument("--horizons", type=int, nargs="*", help="a sweep in H (overrides --horizon), e.g. 20 40 80 160")
     parser.add_argument("--repeats", type=int, default=30, help="timed control steps per planner (at most)")
@@ -265,10 +276,12 @@ def main() -> None:
             if (mppi, K) in by and ("pytorch_mppi", K) in by:
                 ratio = by[mppi, K] / by["pytorch_mppi", K]
                 print(f"ratio {mppi} / pytorch_mppi at K={K}: {ratio:.2f} (target <= 0.5 at 1000; issue 8: <= 0.2)")
-        for soppi in ("soppi_m1", "soppi_m1_binned"):
+        for soppi in ("soppi_m1", "soppi_m1_binned", "soppi_m1_compiled", "soppi_m1_binned_compiled"):
             if ("mppi", K) in by and (soppi, K) in by:
                 ratio = by[soppi, K] / by["mppi", K]
-                print(f"ratio {soppi} / mppi at K={K}: {ratio:.1f} (target <= 25 at 1000)")
+                print(f"ratio {soppi} / mppi at K={K}: {ratio:.1f} (target <= 25 at 1000; issue 8: <= 1.5)")
+            if K == 500 and (soppi, K) in by:
+                print(f"{soppi} at K=500: {by[soppi, K]:.1f} ms per step (issue 8: <= 20 ms, real time at dt = 0.02 s)")
     for line in scaling_fits(records):
         print(line)
     for r in records:

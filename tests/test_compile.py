@@ -1,4 +1,5 @@
-"""MPPI with ``compile=True``: one torch.compile'd rollout-and-cost program, equal to eager."""
+"""``compile=True``: MPPI's rollout and costs as one torch.compile'd program, SOPPI's SVGD step compiled;
+both equal to eager."""
 
 import pytest
 import torch
@@ -28,8 +29,31 @@ def test_compiled_mppi_equals_eager_and_reports_its_compile_time():
     assert list(seconds) == [(32, 6, 1)] and seconds[(32, 6, 1)] > 0  # compiled once for the one shape
 
 
-def test_compile_is_mppi_only_and_checked():
-    with pytest.raises(ValueError, match="MPPI only"):
-        SOPPIPlanner(SOPPIConfig(compile=True, **CONFIG), CartPoleDynamics(), cartpole_swingup_cost())
+@pytest.mark.parametrize("kernel", ["binned", "exact"])
+def test_compiled_soppi_equals_eager_with_noise_and_reports_its_compile_time(kernel):
+    x0 = torch.tensor([0.1, 0.5, 2.0, 1.0])
+    plans = {}
+    for compiled in (False, True):
+        config = SOPPIConfig(compile=compiled, kernel=kernel, gradient_noise_std=0.5, svgd_steps=2, **CONFIG)
+        planner = SOPPIPlanner(config, CartPoleDynamics(), cartpole_swingup_cost())
+        state = planner.initial_state()
+        actions = []
+        for _ in range(3):
+            action, state = planner.plan(x0, state)
+            actions.append(action)
+        plans[compiled] = (torch.stack(actions), state.last, planner)
+    eager, compiled = plans[False][1], plans[True][1]
+    torch.testing.assert_close(compiled.samples, eager.samples, rtol=1e-4, atol=1e-4)  # the moved samples
+    torch.testing.assert_close(compiled.costs, eager.costs, rtol=1e-4, atol=1e-3)
+    torch.testing.assert_close(plans[True][0], plans[False][0], rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(compiled.extras["driving_step"], eager.extras["driving_step"], rtol=1e-4, atol=1e-6)
+    seconds = plans[True][2].compile_seconds
+    assert list(seconds) == [(32, 6, 1)] and seconds[(32, 6, 1)] > 0
+    assert plans[False][2].compile_seconds == {}
+
+
+def test_compile_is_checked():
     with pytest.raises(ValueError, match="compile must be"):
         MPPIConfig(compile="yes")
+    with pytest.raises(ValueError, match="compile must be"):
+        SOPPIConfig(compile=1)

@@ -172,8 +172,8 @@ class SamplingPlanner(Planner):
             noise = sample_noise(generator, cfg.num_samples, cfg.horizon, self.sigma)
             samples = clamp_actions(nominal + noise, self.action_low, self.action_high)
             self._step_generator = generator
-            if getattr(cfg, "compile", False):
-                costs = self._compiled_costs(x0, samples)
+            if getattr(cfg, "compile", False) and type(self).rollout is SamplingPlanner.rollout:
+                costs = self._compiled_costs(x0, samples)  # (a planner with its own rollout compiles that)
             else:
                 states, samples = self.rollout(x0, samples)
                 costs = rollout_costs(self.cost, states, samples, x0)

@@ -17,6 +17,8 @@ moves then only decide the weights) and ``u* = Σ w v`` (the moved samples).
 
 from __future__ import annotations
 
+import time
+
 import torch
 from torch import Tensor
 
@@ -52,8 +54,6 @@ class SOPPIPlanner(SamplingPlanner):
         gradient_model: Dynamics | None = None,
     ) -> None:
         super().__init__(config, dynamics, cost, gradient_model)
-        if config.compile:
-            raise ValueError("compile=True is supported for MPPI only; SOPPI steps through its rollout itself")
         if config.kernel == "binned" and self.nu != 1:
             raise ValueError(f"kernel='binned' needs one action dim, this model has nu={self.nu}; use kernel='exact'")
         self._refines = config.svgd_steps > 0 and config.svgd_step_size > 0
@@ -62,9 +62,26 @@ class SOPPIPlanner(SamplingPlanner):
         self.gradient = gradient
         self._workspace: Tensor | None = None  # the K×K kernel buffer, reused across timesteps
         self._term_sums: list[Tensor] = []  # Σ_k |driving_k|, Σ_k |repulsive_k| of each SVGD step
+        self.compile_seconds: dict[tuple[int, ...], float] = {}
+        self._refine_compiled = torch.compile(self._refine) if config.compile and self._refines else None
 
     def rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
-        """Roll out with per-timestep SVGD. Returns ``(states [K, H, nx], moved actions [K, H, nu])``."""
+        """Roll out with per-timestep SVGD. Returns ``(states [K, H, nx], moved actions [K, H, nu])``.
+
+        With ``compile=True`` the SVGD step (gradient, bandwidth, kernel, update) runs as
+        ``torch.compile``d code, with a graph break at the gradient's backward pass; the first rollout of a
+        sample shape (K, H, nu) compiles (a few graphs: the timestep index becomes dynamic after its first
+        change) and its seconds are kept in ``compile_seconds``.
+        """
+        shape = tuple(samples.shape)
+        if self._refine_compiled is not None and shape not in self.compile_seconds:
+            start = time.perf_counter()
+            result = self._rollout(x0, samples)
+            self.compile_seconds[shape] = time.perf_counter() - start
+            return result
+        return self._rollout(x0, samples)
+
+    def _rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
         cfg = self.config
         K, H, _ = samples.shape
         self._term_sums = []
@@ -92,11 +109,25 @@ class SOPPIPlanner(SamplingPlanner):
 
     def svgd_step(self, x: Tensor, v: Tensor, t: int) -> Tensor:
         """One SVGD update of the K actions of timestep t. Shapes: x [K, nx], v [K, nu] -> [K, nu]."""
+        std = self.config.gradient_noise_std
+        noise = None  # drawn here, outside compiled code, from the plan's own generator
+        if std > 0:
+            noise = torch.randn(v.shape, generator=self._step_generator, dtype=v.dtype, device=v.device).mul_(std)
+        refine = self._refine_compiled if self._refine_compiled is not None else self._refine
+        moved, driving, repulsive = refine(x, v, t, noise)
+        self._term_sums.append(driving)
+        self._term_sums.append(repulsive)
+        return moved
+
+    def _refine(self, x: Tensor, v: Tensor, t: int, noise: Tensor | None) -> tuple[Tensor, Tensor, Tensor]:
+        # the update and Σ_k |driving_k|, Σ_k |repulsive_k| (pure: the compiled path runs this same code)
         cfg = self.config
         # a particle whose state blew up (inf/NaN gradient) gets no driving term, instead of spreading
         # NaN to every particle through the kernel sum
         score = torch.nan_to_num(self.gradient(x, v, t), nan=0.0, posinf=0.0, neginf=0.0)
-        score = self._noisy(score, self._step_generator).mul_(-cfg.likelihood_scale)
+        if noise is not None:
+            score = score + noise
+        score = score * (-cfg.likelihood_scale)
         bandwidth = cfg.bandwidth if cfg.bandwidth is not None else median_bandwidth(v, cfg.median_subsample)
         parts: dict[str, Tensor] = {}
         if cfg.kernel == "binned":
@@ -105,7 +136,7 @@ class SOPPIPlanner(SamplingPlanner):
             if self._workspace is None or self._workspace.shape[0] != v.shape[0]:
                 self._workspace = torch.empty((v.shape[0], v.shape[0]), dtype=v.dtype, device=v.device)
             phi = svgd_direction(v, score, bandwidth, self._workspace, parts)
-        self._term_sums.append(torch.linalg.vector_norm(parts["driving"], 1))  # Σ |driving| over particles
-        self._term_sums.append(torch.linalg.vector_norm(parts["repulsive"], 1))
         moved = clamp_actions(torch.add(v, phi, alpha=cfg.svgd_step_size), self.action_low, self.action_high)
-        return torch.where(torch.isfinite(moved), moved, v)  # overflow (inf - inf) keeps the old action
+        moved = torch.where(torch.isfinite(moved), moved, v)  # overflow (inf - inf) keeps the old action
+        return (moved, torch.linalg.vector_norm(parts["driving"], 1),  # Σ |driving| over particles
+                torch.linalg.vector_norm(parts["repulsive"], 1))

@@ -54,7 +54,9 @@ class SVGMPPIPlanner(Planner):
     ) -> None:
         super().__init__(config, dynamics, cost, gradient_model)
         if config.compile:
-            raise ValueError("compile=True is supported for MPPI only; SVG-MPPI steps through its rollout itself")
+            raise ValueError(
+                "compile=True is supported for MPPI and SOPPI only; SVG-MPPI steps through its rollout itself"
+            )
         self._require_differentiable()
         guide_sigma = config.guide_noise_sigma
         self.guide_sigma = self.sigma.clone() if guide_sigma is None else torch.full_like(self.sigma, guide_sigma)

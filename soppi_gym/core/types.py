@@ -203,10 +203,13 @@ class MPPIConfig(PlannerConfig):
     """The update rule: ``"noise"`` (``u* = U + Σ w ε``, Algorithm 1 literally) or ``"samples"``
     (``u* = Σ w v``, the weighted mean of the clamped/moved samples). See :data:`UpdateRule`."""
     compile: bool = False
-    """Run the rollout and the costs as one ``torch.compile``d program (MPPI only). About 2.4× faster on
-    the cart-pole at K=1000, H=80, after ~50 s of compiling per new (K, H) shape (the first step's time,
-    reported as ``planner.compile_seconds``), so it is off by default; results equal eager to float
-    rounding."""
+    """``torch.compile`` the planner's hot loop; off by default, results equal eager to float rounding, and
+    the first step of each new (K, H, nu) shape compiles (its seconds in ``planner.compile_seconds``).
+    MPPI: the rollout and the costs as one program, about 1.9× faster on the cart-pole at K=1000, H=80,
+    after ~50 s of compiling. SOPPI: its per-timestep SVGD step (gradient, bandwidth, kernel, update) with a
+    graph break at the gradient's backward pass; with ``kernel="binned"`` 1.5× faster at K=1000 (66 vs
+    100 ms) after ~10 s of compiling, with the exact kernel slower than eager (223 vs 166 ms: eager's
+    K×K kernel is one GEMM), so use it with the binned kernel."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

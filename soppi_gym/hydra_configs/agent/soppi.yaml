@@ -11,7 +11,7 @@ device: cpu
 dtype: float32
 seed: ${seed}
 update: null
-compile: null           # torch.compile the rollout and costs (MPPI only; ~50 s per new shape)
+compile: null           # torch.compile the hot loop (MPPI: rollout and costs, ~50 s per new shape; SOPPI: its SVGD step, ~10 s, use with kernel=binned)
 svgd_steps: null        # M, SVGD steps per timestep
 svgd_step_size: null    # ε
 likelihood_scale: null  # α of the driving term

@@ -11,7 +11,7 @@ device: cpu
 dtype: float32
 seed: ${seed}
 update: null
-compile: null           # torch.compile the rollout and costs (MPPI only; ~50 s per new shape)
+compile: null           # not supported by SVG-MPPI (MPPI and SOPPI only)
 grad_mode: null         # "score" (sampled, the original) or "autograd" (through the dynamics)
 gradient_noise_std: null  # std of Gaussian noise added to the gradients (grad_mode=autograd only)
 guide_samples: null     # samples per guide iteration (score mode)
