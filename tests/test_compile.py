@@ -50,6 +50,17 @@ def test_compiled_soppi_equals_eager_with_noise_and_reports_its_compile_time(ker
     seconds = plans[True][2].compile_seconds
     assert list(seconds) == [(32, 6, 1)] and seconds[(32, 6, 1)] > 0
     assert plans[False][2].compile_seconds == {}
+    assert plans[True][2]._functional_gradient  # the default autograd source: torch.func.grad, one graph
+
+
+def test_functional_autograd_gradient_equals_autograd_grad():
+    from soppi_gym.core.gradients import AutogradGradient
+
+    gradient = AutogradGradient(CartPoleDynamics(), cartpole_swingup_cost(), horizon=6)
+    x, u = torch.randn(16, 4), torch.randn(16, 1) * 3
+    gradient.warm_up(x, u)
+    for t in (0, 5):  # t = 5 adds the terminal cost
+        torch.testing.assert_close(gradient.functional(x, u, t), gradient(x, u, t), rtol=1e-5, atol=1e-6)
 
 
 def test_compile_is_checked():

@@ -42,6 +42,28 @@ class AutogradGradient:
         self.cost = cost
         self.horizon = horizon
 
+    def functional(self, x: Tensor, u: Tensor, t: int) -> Tensor:
+        """The same gradient through ``torch.func.grad``, which ``torch.compile`` traces into one graph
+        (``autograd.grad`` breaks it). The model and cost must have built their cached constants outside
+        any transform first (one plain call), or the cache would keep functorch's wrapped tensors."""
+
+        def loss(v: Tensor) -> Tensor:
+            x_next = self.dynamics.step(x, v)
+            total = running_cost(self.cost, x_next, v, t, x)
+            if t == self.horizon - 1:
+                total = total + self.cost.terminal(x_next)
+            return total.sum()
+
+        return torch.func.grad(loss)(u.detach())
+
+    def warm_up(self, x: Tensor, u: Tensor) -> None:
+        """One plain (untransformed) call of the model and the cost, so their cached constants are real
+        tensors before :meth:`functional` runs under a transform."""
+        with torch.no_grad():
+            x_next = self.dynamics.step(x, u)
+            running_cost(self.cost, x_next, u, 0, x)
+            self.cost.terminal(x_next)
+
     def __call__(self, x: Tensor, u: Tensor, t: int) -> Tensor:
         """Shapes: ``x`` [K, nx] (a constant), ``u`` [K, nu] -> ``∇_u L`` [K, nu]."""
         with torch.enable_grad():

@@ -63,18 +63,29 @@ class SOPPIPlanner(SamplingPlanner):
         self._workspace: Tensor | None = None  # the K×K kernel buffer, reused across timesteps
         self._term_sums: list[Tensor] = []  # Σ_k |driving_k|, Σ_k |repulsive_k| of each SVGD step
         self.compile_seconds: dict[tuple[int, ...], float] = {}
-        self._refine_compiled = torch.compile(self._refine) if config.compile and self._refines else None
+        self._refine_compiled = None
+        if config.compile and self._refines:
+            # dynamo keeps its compiled graphs per code object and gives up (runs eager) after
+            # recompile_limit (8) variants; every SOPPI planner and shape adds a few, so allow more
+            dynamo_config = torch._dynamo.config
+            dynamo_config.recompile_limit = max(dynamo_config.recompile_limit, 64)
+            self._refine_compiled = torch.compile(self._refine)
+        # compiled with the default autograd source: torch.func.grad, so the whole step is one graph
+        self._functional_gradient = self._refine_compiled is not None and isinstance(gradient, AutogradGradient)
 
     def rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
         """Roll out with per-timestep SVGD. Returns ``(states [K, H, nx], moved actions [K, H, nu])``.
 
         With ``compile=True`` the SVGD step (gradient, bandwidth, kernel, update) runs as
-        ``torch.compile``d code, with a graph break at the gradient's backward pass; the first rollout of a
-        sample shape (K, H, nu) compiles (a few graphs: the timestep index becomes dynamic after its first
-        change) and its seconds are kept in ``compile_seconds``.
+        ``torch.compile``d code: one graph per step with the default autograd gradient (taken with
+        ``torch.func.grad``), a graph break at the gradient for other sources. The first rollout of a sample
+        shape (K, H, nu) compiles (a few graphs: the timestep index becomes dynamic after its first change)
+        and its seconds are kept in ``compile_seconds``.
         """
         shape = tuple(samples.shape)
         if self._refine_compiled is not None and shape not in self.compile_seconds:
+            if self._functional_gradient:
+                self.gradient.warm_up(x0.expand(shape[0], -1), samples[:, 0])
             start = time.perf_counter()
             result = self._rollout(x0, samples)
             self.compile_seconds[shape] = time.perf_counter() - start
@@ -124,7 +135,8 @@ class SOPPIPlanner(SamplingPlanner):
         cfg = self.config
         # a particle whose state blew up (inf/NaN gradient) gets no driving term, instead of spreading
         # NaN to every particle through the kernel sum
-        score = torch.nan_to_num(self.gradient(x, v, t), nan=0.0, posinf=0.0, neginf=0.0)
+        gradient = self.gradient.functional(x, v, t) if self._functional_gradient else self.gradient(x, v, t)
+        score = torch.nan_to_num(gradient, nan=0.0, posinf=0.0, neginf=0.0)
         if noise is not None:
             score = score + noise
         score = score * (-cfg.likelihood_scale)

@@ -206,10 +206,10 @@ class MPPIConfig(PlannerConfig):
     """``torch.compile`` the planner's hot loop; off by default, results equal eager to float rounding, and
     the first step of each new (K, H, nu) shape compiles (its seconds in ``planner.compile_seconds``).
     MPPI: the rollout and the costs as one program, about 1.9× faster on the cart-pole at K=1000, H=80,
-    after ~50 s of compiling. SOPPI: its per-timestep SVGD step (gradient, bandwidth, kernel, update) with a
-    graph break at the gradient's backward pass; with ``kernel="binned"`` 1.5× faster at K=1000 (66 vs
-    100 ms) after ~10 s of compiling, with the exact kernel slower than eager (223 vs 166 ms: eager's
-    K×K kernel is one GEMM), so use it with the binned kernel."""
+    after ~50 s of compiling. SOPPI: its per-timestep SVGD step (gradient via ``torch.func.grad``, bandwidth,
+    kernel, update) as one graph; with ``kernel="binned"`` 2.6× faster at K=1000 (39 vs 101 ms) after
+    ~10 s of compiling, with the exact kernel about as fast as eager (165 vs 171 ms: eager's K×K kernel
+    is one GEMM), so use it with the binned kernel."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
