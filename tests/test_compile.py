@@ -1,6 +1,7 @@
 """``compile=True``: MPPI's rollout and costs as one torch.compile'd program, SOPPI's SVGD step compiled;
 both equal to eager."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -68,3 +69,17 @@ def test_compile_is_checked():
         MPPIConfig(compile="yes")
     with pytest.raises(ValueError, match="compile must be"):
         SOPPIConfig(compile=1)
+
+
+def test_compiled_soppi_on_a_mujoco_env_falls_back_to_autograd_grad_and_equals_eager():
+    import gymnasium as gym
+
+    from soppi_gym import SOPPIAgent
+
+    env = gym.make("InvertedPendulum-v5")
+    observation, _ = env.reset(seed=0)
+    keywords = {"num_samples": 8, "horizon": 3, "nthread": 1, "seed": 0}
+    compiled, eager = SOPPIAgent(env, compile=True, **keywords), SOPPIAgent(env, **keywords)
+    np.testing.assert_allclose(compiled.predict(observation)[0], eager.predict(observation)[0], atol=1e-5)
+    assert not compiled.planner._functional_gradient  # finite differences through MuJoCo: autograd.grad
+    env.close()

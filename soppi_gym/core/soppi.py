@@ -78,14 +78,20 @@ class SOPPIPlanner(SamplingPlanner):
 
         With ``compile=True`` the SVGD step (gradient, bandwidth, kernel, update) runs as
         ``torch.compile``d code: one graph per step with the default autograd gradient (taken with
-        ``torch.func.grad``), a graph break at the gradient for other sources. The first rollout of a sample
+        ``torch.func.grad``), a graph break at the gradient for other sources and for models that step
+        outside torch (MuJoCo's finite differences, learned-model surrogates). The first rollout of a sample
         shape (K, H, nu) compiles (a few graphs: the timestep index becomes dynamic after its first change)
         and its seconds are kept in ``compile_seconds``.
         """
         shape = tuple(samples.shape)
         if self._refine_compiled is not None and shape not in self.compile_seconds:
             if self._functional_gradient:
-                self.gradient.warm_up(x0.expand(shape[0], -1), samples[:, 0])
+                x, v = x0.expand(shape[0], -1), samples[:, 0]
+                self.gradient.warm_up(x, v)
+                try:  # a model that steps outside torch (MuJoCo's finite differences) cannot run under
+                    self.gradient.functional(x, v, 0)  # torch.func.grad: take its gradient with autograd.grad
+                except (RuntimeError, NotImplementedError, TypeError):
+                    self._functional_gradient = False
             start = time.perf_counter()
             result = self._rollout(x0, samples)
             self.compile_seconds[shape] = time.perf_counter() - start
