@@ -127,13 +127,17 @@ class Planner:
                 "gradient_model= (a learned model, or FiniteDifferenceDynamics around the simulator)"
             )
 
-    def _noisy(self, gradient: Tensor, generator: torch.Generator | None) -> Tensor:
-        # the paper's noisy-gradient trials: N(0, gradient_noise_std²) added to a gradient, in place
+    def _gradient_noise(self, like: Tensor, generator: torch.Generator | None) -> Tensor | None:
+        # the paper's noisy-gradient trials: N(0, gradient_noise_std²) shaped like a gradient; None without
         std = getattr(self.config, "gradient_noise_std", 0.0)
-        if std > 0:
-            noise = torch.randn(gradient.shape, generator=generator, dtype=gradient.dtype, device=gradient.device)
-            gradient.add_(noise, alpha=std)
-        return gradient
+        if std <= 0:
+            return None
+        return torch.randn(like.shape, generator=generator, dtype=like.dtype, device=like.device).mul_(std)
+
+    def _noisy(self, gradient: Tensor, generator: torch.Generator | None) -> Tensor:
+        # a gradient with the noise of _gradient_noise added, in place
+        noise = self._gradient_noise(gradient, generator)
+        return gradient if noise is None else gradient.add_(noise)
 
     def _by_grad_mode(self, value: Any, score: Any, autograd: Any) -> Any:
         # a hyperparameter whose None default depends on grad_mode (the baselines' steps, iterations, optimizer)

@@ -126,10 +126,7 @@ class SOPPIPlanner(SamplingPlanner):
 
     def svgd_step(self, x: Tensor, v: Tensor, t: int) -> Tensor:
         """One SVGD update of the K actions of timestep t. Shapes: x [K, nx], v [K, nu] -> [K, nu]."""
-        std = self.config.gradient_noise_std
-        noise = None  # drawn here, outside compiled code, from the plan's own generator
-        if std > 0:
-            noise = torch.randn(v.shape, generator=self._step_generator, dtype=v.dtype, device=v.device).mul_(std)
+        noise = self._gradient_noise(v, self._step_generator)  # drawn outside compiled code, from the plan's generator
         refine = self._refine_compiled if self._refine_compiled is not None else self._refine
         moved, driving, repulsive = refine(x, v, t, noise)
         self._term_sums.append(driving)

@@ -45,7 +45,10 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import mujoco
 import numpy as np
+import torch
 from gymnasium import spaces, utils
+
+from soppi_gym.costs.push import push_cost
 
 __all__ = [
     "PANDA_PUSH_HYPERPARAMETERS",
@@ -245,6 +248,8 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         self.settle_time = float(settle_time)
         self.control_substeps = control_substeps
         self.position_weight, self.angle_weight = float(position_weight), float(angle_weight)
+        self.cost = push_cost(target=tuple(self.target), position_weight=self.position_weight,
+                              angle_weight=self.angle_weight)
         self.render_mode, self.width, self.height, self.camera_name = render_mode, width, height, camera_name
 
         self._base = np.asarray(robot_base, dtype=np.float64)
@@ -290,9 +295,9 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         mujoco.mj_kinematics(self.model, data)
         mujoco.mj_comPos(self.model, data)
         mujoco.mj_jacSite(self.model, data, self._jacp, self._jacr, self._tip)
-        axis = data.site_xmat[self._tip].reshape(3, 3)[:, 2]  # the tip's z axis; we want it pointing down
+        frame = data.site_xmat[self._tip].reshape(3, 3)
+        e1, e2, axis = frame[:, 0], frame[:, 1], frame[:, 2]  # the tip's z axis should point down
         rotation_error = np.cross(axis, np.array([0.0, 0.0, -1.0]))
-        e1, e2 = data.site_xmat[self._tip].reshape(3, 3)[:, 0], data.site_xmat[self._tip].reshape(3, 3)[:, 1]
         J = np.vstack([self._jacp[:, :_ARM_JOINTS], e1 @ self._jacr[:, :_ARM_JOINTS],
                        e2 @ self._jacr[:, :_ARM_JOINTS]])
         error = np.concatenate([tip_target - data.site_xpos[self._tip],
@@ -416,10 +421,10 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         return np.concatenate([self.block_pose(), self.target]).astype(np.float32)
 
     def push_cost(self, pose: np.ndarray) -> float:
-        """The cost of a block pose: ``position_weight·‖(x, y) − (x*, y*)‖² + angle_weight·wrap(θ − θ*)²``."""
-        error = pose - self.target
-        angle = (error[2] + math.pi) % (2 * math.pi) - math.pi
-        return float(self.position_weight * (error[0] ** 2 + error[1] ** 2) + self.angle_weight * angle**2)
+        """The cost of a block pose: ``position_weight·‖(x, y) − (x*, y*)‖² + angle_weight·wrap(θ − θ*)²``
+        (the planners' :func:`~soppi_gym.costs.push.push_cost`, evaluated on one pose)."""
+        x = torch.as_tensor(np.asarray(pose, dtype=np.float64)).reshape(1, 3)
+        return float(self.cost.running(x, torch.zeros(1, 3, dtype=x.dtype))[0])
 
     # -- Gymnasium API -------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -499,7 +504,6 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
     # -- planning -----------------------------------------------------------------------------------------
     def planning_task(self) -> Any:
         """Plan with the shipped learned push model (rollouts and gradients) and the push cost."""
-        from soppi_gym.costs.push import push_cost
         from soppi_gym.envs.task import PlanningTask
         from soppi_gym.models.learned import RecurrentDynamicsModel, WeightsError
 
@@ -510,11 +514,9 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
                 f"{error}. The push task plans with a learned model; build it with `make push-assets` "
                 "(python -m soppi_gym.train_dynamics env=panda_push ...), or pass model= to the agent"
             ) from error
-        cost = push_cost(target=tuple(self.target), position_weight=self.position_weight,
-                         angle_weight=self.angle_weight)
         return PlanningTask(
             dynamics=model,
-            cost=cost,
+            cost=self.cost,
             state_from_observation=lambda observation: np.asarray(observation, dtype=np.float64)[:3],
             hyperparameters=dict(PANDA_PUSH_HYPERPARAMETERS),
         )

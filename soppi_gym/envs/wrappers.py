@@ -13,6 +13,7 @@ stay as they are. Planning never uses the env's ``MjData`` at all (rollouts run 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 import gymnasium as gym
@@ -21,7 +22,8 @@ import numpy as np
 
 from soppi_gym.models.mujoco_rollout import FULLPHYSICS, MujocoRollout, state_size
 
-__all__ = ["CloneableState", "MujocoSimulator", "PlannableEnv", "is_mujoco_env", "make_plannable"]
+__all__ = ["CloneableState", "MujocoSimulator", "PlannableEnv", "is_mujoco_env", "make_plannable",
+           "planning_state_reader"]
 
 INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
@@ -60,6 +62,18 @@ def is_mujoco_env(env: Any) -> bool:
     return isinstance(getattr(base, "model", None), mujoco.MjModel) and isinstance(
         getattr(base, "data", None), mujoco.MjData
     )
+
+
+def planning_state_reader(env: Any) -> Callable[[], np.ndarray] | None:
+    """A function returning ``env``'s planning state: ``env.unwrapped.planning_state()`` where the env names
+    one (the pushing task: the block pose), else the MuJoCo simulator state ``[qpos, qvel, act]``; None for
+    an env with neither."""
+    own = getattr(getattr(env, "unwrapped", env), "planning_state", None)
+    if callable(own):
+        return own
+    if is_mujoco_env(env):
+        return MujocoSimulator(env).planning_state
+    return None
 
 
 class MujocoSimulator:

@@ -39,13 +39,11 @@ class EpisodeResult:
 
 
 def _true_state(env: Any, observation: np.ndarray) -> np.ndarray:
-    from soppi_gym.envs.wrappers import MujocoSimulator, is_mujoco_env
+    from soppi_gym.envs.wrappers import planning_state_reader
 
-    own = getattr(env.unwrapped, "planning_state", None)
-    if callable(own):  # an env that names its planning state (the pushing task: the block pose)
-        return np.array(own(), dtype=np.float64)
-    if is_mujoco_env(env):  # the simulator's [qpos, qvel, act], not the (partial) observation
-        return MujocoSimulator(env).planning_state()
+    read = planning_state_reader(env)  # the env's own planning state, or MuJoCo's, not the (partial) observation
+    if read is not None:
+        return np.array(read(), dtype=np.float64)
     state = getattr(env.unwrapped, "state", None)
     return np.array(state if state is not None else observation, dtype=np.float64)
 

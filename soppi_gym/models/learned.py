@@ -206,13 +206,15 @@ def collect_transitions(
     """
     from tqdm import tqdm
 
-    from soppi_gym.envs.wrappers import MujocoSimulator
+    from soppi_gym.envs.wrappers import planning_state_reader
 
     if not isinstance(num_steps, int) or num_steps < 1:
         raise ValueError(f"num_steps must be a positive integer, got {num_steps!r}")
     if not 0 <= action_smoothing < 1:
         raise ValueError(f"action_smoothing must be in [0, 1), got {action_smoothing!r}")
-    simulator = env.unwrapped if hasattr(env.unwrapped, "planning_state") else MujocoSimulator(env)
+    read_state = planning_state_reader(env)
+    if read_state is None:
+        raise TypeError(f"env {type(env.unwrapped).__name__} has no planning_state() and is not a MuJoCo env")
     rng = np.random.default_rng(seed)
     low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
     centre, half = (high + low) / 2, (high - low) / 2
@@ -222,7 +224,7 @@ def collect_transitions(
     while sum(len(a) for a in actions) < num_steps:
         observation, _ = env.reset(seed=seed + episode)
         episode += 1
-        xs, us = [simulator.planning_state()], []
+        xs, us = [read_state()], []
         noise = rng.uniform(-1, 1, size=low.shape)
         done = False
         while not done and sum(len(a) for a in actions) + len(us) < num_steps:
@@ -234,7 +236,7 @@ def collect_transitions(
             action = action.astype(env.action_space.dtype)
             observation, _, terminated, truncated, _ = env.step(action)
             us.append(np.asarray(action, dtype=np.float64))
-            xs.append(simulator.planning_state())
+            xs.append(read_state())
             bar.update(1)
             done = terminated or truncated
         if us:
