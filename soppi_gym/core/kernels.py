@@ -147,14 +147,18 @@ def binned_svgd_direction(
     grid = torch.zeros((bins, 2), dtype=v.dtype, device=v.device)
     grid.index_add_(0, index, values * lower_weight[:, None])
     grid.index_add_(0, index + 1, values * upper_weight[:, None])
-    # the kernel and its derivative at the 2·bins − 1 grid offsets g_m − g_n = (m − n)·spacing; the
-    # Toeplitz matrix T[m, n] = f(m − n) is a strided view, U[m, j] = f[m + j] with j = bins − 1 − n,
-    # so T @ g = U @ flip(g): 2·bins exponentials instead of bins²
+    # the kernel and its derivative at the 2·bins − 1 grid offsets g_m − g_n = (m − n)·spacing, and the
+    # sums S[m] = Σ_n f(m − n) g[n] as one circular convolution of length 2·bins (long enough that no
+    # wrapped term reaches an output m < bins): 2·bins exponentials and three real FFTs, O(bins log bins),
+    # instead of a bins × bins Toeplitz product (at 512 bins the product's 2 MB operand cost ~130 µs)
     offsets = torch.arange(-(bins - 1), bins, dtype=v.dtype, device=v.device) * spacing
     kernel = (offsets.square() / h).clamp_(max=_MAX_EXPONENT).neg_().exp_()
     both = torch.stack((kernel, (offsets * kernel).mul_(2.0 / h)))  # [2, 2·bins − 1]: k and (2/h) Δ k
-    windows = both.unfold(1, bins, 1)  # [2, bins, bins]: windows[c, m, j] = both[c, m + j]
-    sums = torch.bmm(windows, grid.T.flip(1).unsqueeze(-1)).squeeze(-1).T  # [bins, 2]: driving, repulsive
+    # circular order: offset 0 first, the positive offsets, then the negative ones at the end
+    filters = torch.cat((both[:, bins - 1 :], both.new_zeros((2, 1)), both[:, : bins - 1]), dim=1)  # [2, 2·bins]
+    length = 2 * bins
+    spectrum = torch.fft.rfft(filters, n=length) * torch.fft.rfft(grid.T, n=length)  # driving: k ⊛ score, repulsive: k' ⊛ mass
+    sums = torch.fft.irfft(spectrum, n=length)[:, :bins].T  # [bins, 2]: driving, repulsive
     at_particles = sums[index] * lower_weight[:, None] + sums[index + 1] * upper_weight[:, None]
     driving, repulsive = at_particles[:, :1].div(K), at_particles[:, 1:].div(K)
     if parts is not None:

@@ -17,7 +17,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from soppi_gym.core.rollout import rollout_costs, rollout_states
+from soppi_gym.core.rollout import rollout_costs, rollout_states, running_cost
 from soppi_gym.core.sampling import clamp_actions, sample_noise, shift_plan
 from soppi_gym.core.types import (
     Cost,
@@ -205,12 +205,18 @@ class SamplingPlanner(Planner):
             raise ValueError(f"compile=True is supported for MPPI only; {type(self).__name__} refines its rollout")
         if not hasattr(self, "_compiled"):
             def rollout_and_costs(x0: Tensor, samples: Tensor) -> Tensor:
-                # a plain step loop: a model's fused rollout writes into buffers (out=), which compiles badly
-                x, states = x0.expand(samples.shape[0], -1), []
+                # a plain step loop (a model's fused rollout writes into buffers with out=, which compiles
+                # badly) that adds each step's running cost as it goes: no [K, H, nx] state buffer is
+                # realised, and each timestep's actions are one contiguous row, so inductor vectorises
+                # the step (strided [K, H] reads compile to scalar loops)
+                rows = samples.transpose(0, 1).contiguous()  # [H, K, nu]
+                x = x0.expand(samples.shape[0], -1)
+                total = torch.zeros(samples.shape[0], dtype=samples.dtype, device=samples.device)
                 for t in range(samples.shape[1]):
-                    x = self.dynamics.step(x, samples[:, t])
-                    states.append(x)
-                return rollout_costs(self.cost, torch.stack(states, dim=1), samples, x0)
+                    x_next = self.dynamics.step(x, rows[t])
+                    total = total + running_cost(self.cost, x_next, rows[t], t, x)
+                    x = x_next
+                return total + self.cost.terminal(x)
 
             self._compiled = torch.compile(rollout_and_costs, dynamic=False)
             self.compile_seconds = {}

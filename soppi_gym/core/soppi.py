@@ -64,24 +64,28 @@ class SOPPIPlanner(SamplingPlanner):
         self._term_sums: list[Tensor] = []  # Σ_k |driving_k|, Σ_k |repulsive_k| of each SVGD step
         self.compile_seconds: dict[tuple[int, ...], float] = {}
         self._refine_compiled = None
+        self._timestep_compiled = None
         if config.compile and self._refines:
             # dynamo keeps its compiled graphs per code object and gives up (runs eager) after
             # recompile_limit (8) variants; every SOPPI planner and shape adds a few, so allow more
             dynamo_config = torch._dynamo.config
             dynamo_config.recompile_limit = max(dynamo_config.recompile_limit, 64)
             self._refine_compiled = torch.compile(self._refine)
-        # compiled with the default autograd source: torch.func.grad, so the whole step is one graph
+            self._timestep_compiled = torch.compile(self._timestep)
+        # compiled with the default autograd source: torch.func.grad, so a whole timestep (M SVGD steps
+        # and the dynamics step) is one graph
         self._functional_gradient = self._refine_compiled is not None and isinstance(gradient, AutogradGradient)
 
     def rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
         """Roll out with per-timestep SVGD. Returns ``(states [K, H, nx], moved actions [K, H, nu])``.
 
-        With ``compile=True`` the SVGD step (gradient, bandwidth, kernel, update) runs as
-        ``torch.compile``d code: one graph per step with the default autograd gradient (taken with
-        ``torch.func.grad``), a graph break at the gradient for other sources and for models that step
-        outside torch (MuJoCo's finite differences, learned-model surrogates). The first rollout of a sample
-        shape (K, H, nu) compiles (a few graphs: the timestep index becomes dynamic after its first change)
-        and its seconds are kept in ``compile_seconds``.
+        With ``compile=True`` each timestep runs as ``torch.compile``d code. With the default autograd
+        gradient (taken with ``torch.func.grad``) a whole timestep is one graph: the M SVGD steps (gradient,
+        bandwidth, kernel, update) and the dynamics step. For other gradient sources and for models that
+        step outside torch (MuJoCo's finite differences, learned-model surrogates) the SVGD step is
+        compiled with a graph break at the gradient, and the dynamics step runs eager. The first rollout
+        of a sample shape (K, H, nu) compiles (a few graphs: the timestep index becomes dynamic after its
+        first change) and its seconds are kept in ``compile_seconds``.
         """
         shape = tuple(samples.shape)
         if self._refine_compiled is not None and shape not in self.compile_seconds:
@@ -105,8 +109,17 @@ class SOPPIPlanner(SamplingPlanner):
         moved = samples.clone()
         states = torch.empty((K, H, self.nx), dtype=samples.dtype, device=samples.device)
         x = x0.expand(K, -1)
+        fused = self._timestep_compiled is not None and self._functional_gradient
         for t in range(H):
             v = moved[:, t]
+            if fused:
+                # the noise of each SVGD step is drawn here, in the eager path's order, from the plan's generator
+                noises = [self._gradient_noise(v, self._step_generator) for _ in range(cfg.svgd_steps)]
+                x, v, sums = self._timestep_compiled(x, v, t, noises)
+                self._term_sums.append(sums)
+                moved[:, t] = v
+                states[:, t] = x
+                continue
             if self._refines:
                 for _ in range(cfg.svgd_steps):
                     v = self.svgd_step(x, v, t)
@@ -115,11 +128,20 @@ class SOPPIPlanner(SamplingPlanner):
             states[:, t] = x
         return states, moved
 
+    def _timestep(self, x: Tensor, v: Tensor, t: int, noises: list[Tensor | None]) -> tuple[Tensor, Tensor, Tensor]:
+        # the compiled timestep: M SVGD steps, then the dynamics step; returns (x_{t+1}, v_t, [Σ|driving|,
+        # Σ|repulsive|] of each SVGD step, flattened)
+        sums = []
+        for noise in noises:
+            v, driving, repulsive = self._refine(x, v, t, noise)
+            sums += [driving, repulsive]
+        return self.dynamics.step(x, v), v, torch.stack(sums)
+
     def pop_extras(self) -> dict[str, Tensor]:
         """Mean absolute action change per SVGD step from the driving and the repulsive term."""
         if not self._term_sums:
             return {}
-        sums = torch.stack(self._term_sums).view(-1, 2)  # [H * M, 2]
+        sums = torch.cat([term.reshape(-1) for term in self._term_sums]).view(-1, 2)  # [H * M, 2]
         mean = sums.mean(0) * (self.config.svgd_step_size / (self.config.num_samples * self.nu))
         self._term_sums = []
         return {"driving_step": mean[0], "repulsive_step": mean[1]}

@@ -161,8 +161,13 @@ class CartPoleDynamics:
         return new_x, new_x_dot, new_theta, new_theta_dot
 
     def step(self, x: Tensor, u: Tensor) -> Tensor:
-        """One step. Shapes: ``x`` [K, 4], ``u`` [K, 1] -> [K, 4]. Differentiable."""
-        return torch.stack(self._advance(*x.unbind(1), u[:, 0]), dim=1)
+        """One step. Shapes: ``x`` [K, 4], ``u`` [K, 1] -> [K, 4]. Differentiable.
+
+        The result is column-major (a transposed [4, K] buffer): each state component is contiguous, so
+        the next step's ``unbind`` yields contiguous rows; under ``torch.compile`` this is what lets
+        inductor vectorise the step (interleaved [K, 4] loads and stores compile to scalar loops, ~5×
+        slower)."""
+        return torch.stack(self._advance(*x.unbind(1), u[:, 0]), dim=0).T
 
     def rollout(self, x0: Tensor, actions: Tensor) -> Tensor:
         """States after each action. Shapes: ``x0`` [K, 4], ``actions`` [K, H, 1] -> [K, H, 4].
