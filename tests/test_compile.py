@@ -35,7 +35,9 @@ def test_compiled_soppi_equals_eager_with_noise_and_reports_its_compile_time(ker
     x0 = torch.tensor([0.1, 0.5, 2.0, 1.0])
     plans = {}
     for compiled in (False, True):
-        config = SOPPIConfig(compile=compiled, kernel=kernel, gradient_noise_std=0.5, svgd_steps=2, **CONFIG)
+        # H = 5 in programs of 2 timesteps: two full programs and a shorter last one (the terminal cost)
+        config = SOPPIConfig(compile=compiled, kernel=kernel, gradient_noise_std=0.5, svgd_steps=2,
+                             compile_timesteps=2, **{**CONFIG, "horizon": 5})
         planner = SOPPIPlanner(config, CartPoleDynamics(), cartpole_swingup_cost())
         state = planner.initial_state()
         actions = []
@@ -49,7 +51,7 @@ def test_compiled_soppi_equals_eager_with_noise_and_reports_its_compile_time(ker
     torch.testing.assert_close(plans[True][0], plans[False][0], rtol=1e-4, atol=1e-4)
     torch.testing.assert_close(compiled.extras["driving_step"], eager.extras["driving_step"], rtol=1e-4, atol=1e-6)
     seconds = plans[True][2].compile_seconds
-    assert list(seconds) == [(32, 6, 1)] and seconds[(32, 6, 1)] > 0
+    assert list(seconds) == [(32, 5, 1)] and seconds[(32, 5, 1)] > 0
     assert plans[False][2].compile_seconds == {}
     assert plans[True][2]._functional_gradient  # the default autograd source: torch.func.grad, one graph
 
@@ -69,6 +71,8 @@ def test_compile_is_checked():
         MPPIConfig(compile="yes")
     with pytest.raises(ValueError, match="compile must be"):
         SOPPIConfig(compile=1)
+    with pytest.raises(ValueError, match="compile_timesteps"):
+        SOPPIConfig(compile_timesteps=0)
 
 
 def test_compiled_soppi_on_a_mujoco_env_falls_back_to_autograd_grad_and_equals_eager():

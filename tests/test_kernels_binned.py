@@ -85,3 +85,21 @@ def test_soppi_at_k_16384_runs_without_a_dense_kernel():
 def test_binned_kernel_needs_one_action_dim():
     with pytest.raises(ValueError, match=r"kernel='binned' needs one action dim.*nu=3"):
         SOPPIAgent(gym.make("Hopper-v5"), kernel="binned", num_samples=8, horizon=4, nthread=1)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_lower_median_is_torch_median_bit_for_bit(dtype):
+    from soppi_gym.core.kernels import lower_median
+
+    generator = torch.Generator().manual_seed(0)
+    for n in (1, 2, 3, 10, 8128):
+        for _ in range(20):  # clamping makes ties, as with the planners' clamped actions
+            values = (3 * torch.randn(n, generator=generator, dtype=dtype)).clamp(-1, 1).abs()
+            median = lower_median(values)
+            assert median.shape == () and median.dtype == dtype and median.item() == values.median().item()
+    assert torch.isnan(lower_median(torch.tensor([1.0, float("nan"), 0.0], dtype=dtype)))
+    compiled = torch.compile(lambda x: lower_median(x * 2) + 1)  # a registered op: no graph break
+    values = torch.rand(101, generator=generator, dtype=dtype)
+    assert compiled(values).item() == ((values * 2).median() + 1).item()
+    with pytest.raises(ValueError, match="non-empty 1-D"):
+        lower_median(torch.zeros(2, 2))

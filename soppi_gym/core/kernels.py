@@ -8,10 +8,18 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import Tensor
 
-__all__ = ["binned_svgd_direction", "median_bandwidth", "pairwise_sq_distances", "rbf_kernel", "svgd_direction"]
+__all__ = [
+    "binned_svgd_direction",
+    "lower_median",
+    "median_bandwidth",
+    "pairwise_sq_distances",
+    "rbf_kernel",
+    "svgd_direction",
+]
 
 
 def pairwise_sq_distances(v: Tensor) -> Tensor:
@@ -22,6 +30,39 @@ def pairwise_sq_distances(v: Tensor) -> Tensor:
     sq = v.square().sum(1)
     dist = torch.addmm(sq.unsqueeze(0), v, v.T, alpha=-2.0).add_(sq.unsqueeze(1))
     return dist.clamp_min_(0.0)
+
+
+def _lower_median_cpu(values: Tensor) -> Tensor:
+    # NumPy's introselect; torch.median's NaN rule (NumPy sorts NaN last)
+    array = values.detach().contiguous().numpy()
+    k = (array.size - 1) // 2
+    median = np.partition(array, k)[k]
+    if np.isnan(median) or np.isnan(array).any():
+        median = np.nan
+    return torch.tensor(median, dtype=values.dtype)
+
+
+# a registered operator (plain torch.library registration: ~2 µs of dispatch, where the
+# torch.library.custom_op wrapper costs ~20 µs) that torch.compile calls without a graph break
+_LIBRARY = torch.library.Library("soppi_gym", "DEF")
+_LIBRARY.define("lower_median(Tensor values) -> Tensor")
+_LIBRARY.impl("lower_median", _lower_median_cpu, "CPU")
+_LIBRARY.impl("lower_median", lambda values: values.median(), "CompositeExplicitAutograd")
+_LIBRARY.impl("lower_median", lambda values: values.new_empty(()), "Meta")
+
+
+def lower_median(values: Tensor) -> Tensor:
+    """``values.median()`` of a non-empty 1-D tensor (the lower median, as a 0-d tensor), bit for bit.
+
+    On the CPU it is taken with NumPy's introselect (``np.partition``): ~11 µs for the 8128 pair
+    distances of the median heuristic, where ``torch.median`` takes ~65 µs on the planners' particles
+    (clamped actions give many tied distances). A NaN anywhere gives NaN, as with ``torch.median``. It is
+    the registered operator ``torch.ops.soppi_gym.lower_median``, so ``torch.compile`` calls it without a
+    graph break; other devices use ``torch.median``. Not differentiable.
+    """
+    if values.dim() != 1 or values.numel() == 0:
+        raise ValueError(f"lower_median needs a non-empty 1-D tensor, got shape {tuple(values.shape)}")
+    return torch.ops.soppi_gym.lower_median(values)
 
 
 def median_bandwidth(v: Tensor, subsample: int = 128) -> Tensor:
@@ -37,7 +78,7 @@ def median_bandwidth(v: Tensor, subsample: int = 128) -> Tensor:
     if m < 2:
         return torch.ones((), dtype=v.dtype, device=v.device)
     distances = torch.pdist(v[:m]).square_()
-    return (distances.median() / math.log(K + 1)).clamp_min_(torch.finfo(v.dtype).eps)
+    return (lower_median(distances) / math.log(K + 1)).clamp_min_(torch.finfo(v.dtype).eps)
 
 
 _MAX_EXPONENT = 80.0
@@ -157,8 +198,10 @@ def binned_svgd_direction(
     # circular order: offset 0 first, the positive offsets, then the negative ones at the end
     filters = torch.cat((both[:, bins - 1 :], both.new_zeros((2, 1)), both[:, : bins - 1]), dim=1)  # [2, 2·bins]
     length = 2 * bins
-    spectrum = torch.fft.rfft(filters, n=length) * torch.fft.rfft(grid.T, n=length)  # driving: k ⊛ score, repulsive: k' ⊛ mass
-    sums = torch.fft.irfft(spectrum, n=length)[:, :bins].T  # [bins, 2]: driving, repulsive
+    padded = torch.cat((grid.T, grid.new_zeros((2, bins))), dim=1)  # [2, 2·bins]: score, mass
+    signals = torch.cat((filters, padded))  # [4, 2·bins]: k, k', score, mass
+    spectra = torch.fft.rfft(signals.view(2, 2, length), dim=-1)  # one FFT call for the four signals
+    sums = torch.fft.irfft(spectra[0] * spectra[1], n=length)[:, :bins].T  # [bins, 2]: k ⊛ score, k' ⊛ mass
     at_particles = sums[index] * lower_weight[:, None] + sums[index + 1] * upper_weight[:, None]
     driving, repulsive = at_particles[:, :1].div(K), at_particles[:, 1:].div(K)
     if parts is not None:

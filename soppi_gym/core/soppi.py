@@ -109,17 +109,19 @@ class SOPPIPlanner(SamplingPlanner):
         moved = samples.clone()
         states = torch.empty((K, H, self.nx), dtype=samples.dtype, device=samples.device)
         x = x0.expand(K, -1)
-        fused = self._timestep_compiled is not None and self._functional_gradient
+        if self._timestep_compiled is not None and self._functional_gradient:
+            chunk = cfg.compile_timesteps
+            for start in range(0, H, chunk):
+                stop = min(start + chunk, H)
+                # each SVGD step's noise is drawn here, in the eager path's order, from the plan's generator
+                noises = [self._gradient_noise(moved[:, 0], self._step_generator)
+                          for _ in range((stop - start) * cfg.svgd_steps)]
+                x, moved[:, start:stop], states[:, start:stop], sums = self._timestep_compiled(
+                    x, moved[:, start:stop], start, noises)
+                self._term_sums.append(sums)
+            return states, moved
         for t in range(H):
             v = moved[:, t]
-            if fused:
-                # the noise of each SVGD step is drawn here, in the eager path's order, from the plan's generator
-                noises = [self._gradient_noise(v, self._step_generator) for _ in range(cfg.svgd_steps)]
-                x, v, sums = self._timestep_compiled(x, v, t, noises)
-                self._term_sums.append(sums)
-                moved[:, t] = v
-                states[:, t] = x
-                continue
             if self._refines:
                 for _ in range(cfg.svgd_steps):
                     v = self.svgd_step(x, v, t)
@@ -128,14 +130,23 @@ class SOPPIPlanner(SamplingPlanner):
             states[:, t] = x
         return states, moved
 
-    def _timestep(self, x: Tensor, v: Tensor, t: int, noises: list[Tensor | None]) -> tuple[Tensor, Tensor, Tensor]:
-        # the compiled timestep: M SVGD steps, then the dynamics step; returns (x_{t+1}, v_t, [Σ|driving|,
-        # Σ|repulsive|] of each SVGD step, flattened)
-        sums = []
-        for noise in noises:
-            v, driving, repulsive = self._refine(x, v, t, noise)
-            sums += [driving, repulsive]
-        return self.dynamics.step(x, v), v, torch.stack(sums)
+    def _timestep(
+        self, x: Tensor, actions: Tensor, start: int, noises: list[Tensor | None]
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        # the compiled program of timesteps start .. start + C - 1 (actions [K, C, nu]): for each, M SVGD
+        # steps, then the dynamics step; returns (x after the last, moved actions [K, C, nu], states
+        # [K, C, nx], [Σ|driving|, Σ|repulsive|] of each SVGD step, flattened)
+        sums, moved, states = [], [], []
+        noise_of = iter(noises)
+        for offset in range(actions.shape[1]):
+            v = actions[:, offset]
+            for _ in range(self.config.svgd_steps):
+                v, driving, repulsive = self._refine(x, v, start + offset, next(noise_of))
+                sums += [driving, repulsive]
+            x = self.dynamics.step(x, v)
+            moved.append(v)
+            states.append(x)
+        return x, torch.stack(moved, dim=1), torch.stack(states, dim=1), torch.stack(sums)
 
     def pop_extras(self) -> dict[str, Tensor]:
         """Mean absolute action change per SVGD step from the driving and the repulsive term."""

@@ -245,6 +245,11 @@ class SOPPIConfig(MPPIConfig):
     512 bins; see :func:`soppi_gym.core.kernels.binned_svgd_direction`)."""
     kernel_bins: int = 512
     """Grid points of the binned kernel."""
+    compile_timesteps: int = 4
+    """With ``compile=True`` (and the default autograd gradient): timesteps per compiled program. Each call
+    of compiled code costs ~60-100 µs of guards and wrappers, so consecutive timesteps share one; the
+    compile time grows with it (cart-pole, K=500: 1 / 4 / 8 timesteps gave ~25 / 20 / 18 ms per control
+    step after ~12 / 35 / 65 s of compiling)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -260,6 +265,7 @@ class SOPPIConfig(MPPIConfig):
             raise ValueError(f"kernel must be 'exact' or 'binned', got {self.kernel!r}")
         if not _is_int(self.kernel_bins) or self.kernel_bins < 2:
             raise ValueError(f"kernel_bins must be an integer >= 2, got {self.kernel_bins!r}")
+        _check_positive_int("compile_timesteps", self.compile_timesteps)
 
 
 @dataclass(frozen=True)
