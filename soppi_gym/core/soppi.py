@@ -18,6 +18,7 @@ moves then only decide the weights) and ``u* = Σ w v`` (the moved samples).
 from __future__ import annotations
 
 import time
+import warnings
 
 import torch
 from torch import Tensor
@@ -97,7 +98,9 @@ class SOPPIPlanner(SamplingPlanner):
                 except (RuntimeError, NotImplementedError, TypeError):
                     self._functional_gradient = False
             start = time.perf_counter()
-            result = self._rollout(x0, samples)
+            with warnings.catch_warnings():  # the binned kernel's FFT is complex: inductor leaves it to aten,
+                warnings.filterwarnings("ignore", message="Torchinductor does not support code generation for complex")
+                result = self._rollout(x0, samples)  # as intended, and would say so
             self.compile_seconds[shape] = time.perf_counter() - start
             return result
         return self._rollout(x0, samples)
