@@ -277,9 +277,10 @@ def main() -> None:
                 ratio = by[mppi, K] / by["pytorch_mppi", K]
                 print(f"ratio {mppi} / pytorch_mppi at K={K}: {ratio:.2f} (target <= 0.5 at 1000; issue 8: <= 0.2)")
         for soppi in ("soppi_m1", "soppi_m1_binned", "soppi_m1_compiled", "soppi_m1_binned_compiled"):
-            if ("mppi", K) in by and (soppi, K) in by:
-                ratio = by[soppi, K] / by["mppi", K]
-                print(f"ratio {soppi} / mppi at K={K}: {ratio:.1f} (target <= 25 at 1000; issue 8: <= 1.5)")
+            for mppi in ("mppi", "mppi_compiled"):  # against eager MPPI (the default) and compiled MPPI
+                if (mppi, K) in by and (soppi, K) in by:
+                    ratio = by[soppi, K] / by[mppi, K]
+                    print(f"ratio {soppi} / {mppi} at K={K}: {ratio:.1f} (target <= 25 at 1000; issue 8: <= 1.5)")
             if K == 500 and (soppi, K) in by:
                 print(f"{soppi} at K=500: {by[soppi, K]:.1f} ms per step (issue 8: <= 20 ms, real time at dt = 0.02 s)")
     for line in scaling_fits(records):
@@ -287,6 +288,8 @@ def main() -> None:
     for r in records:
         if r["planner"].startswith("soppi") and r["K"] == 4000 and r["peak_rss_mb"] is not None:
             print(f"{r['planner']} at K=4000: peak RSS {r['peak_rss_mb']:.0f} MB (target < 1 GB)")
+        if r["planner"].startswith("soppi") and r["K"] == 16384 and r["peak_rss_mb"] is not None:
+            print(f"{r['planner']} at K=16384: peak RSS {r['peak_rss_mb']:.0f} MB (issue 8: <= 2 GB)")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """Milliseconds per control step on a GPU (or any torch device) for K up to 65536: MPPI, SOPPI M=1 with
-the exact kernel and with the binned 1-D kernel, on the cart-pole swing-up (H=80, float32).
+the exact kernel and with the binned 1-D kernel, on the cart-pole swing-up (H=80, float32); opt-in
+``--cases mppi_compiled soppi_m1_binned_compiled`` with ``compile=True`` (compiling in the warm-up).
 
 Each case runs on ``--device`` (default ``cuda``), after two warm-up steps; every timed step ends with
 ``torch.cuda.synchronize()`` on CUDA, so the times include the whole step. SOPPI's exact kernel is
@@ -25,7 +26,8 @@ from soppi_gym.core import MPPIConfig, MPPIPlanner, SOPPIConfig, SOPPIPlanner
 from soppi_gym.envs.cartpole_swingup import cartpole_swingup_cost
 from soppi_gym.models.cartpole import CartPoleDynamics
 
-CASES = ("mppi", "soppi_m1", "soppi_m1_binned")
+CASES = ("mppi", "soppi_m1", "soppi_m1_binned", "mppi_compiled", "soppi_m1_binned_compiled")
+DEFAULT_CASES = CASES[:3]  # the *_compiled cases compile for ~1 min per K first (opt-in)
 
 
 def build(name: str, K: int, horizon: int, device: str):
@@ -33,11 +35,12 @@ def build(name: str, K: int, horizon: int, device: str):
     common = dict(num_samples=K, horizon=horizon, noise_sigma=3.0, temperature=10.0, action_low=-10.0,
                   action_high=10.0, dtype="float32", device=device)
     dynamics, cost = CartPoleDynamics(), cartpole_swingup_cost()
-    if name == "mppi":
-        planner = MPPIPlanner(MPPIConfig(**common), dynamics, cost)
+    compile = name.endswith("_compiled")
+    if name.startswith("mppi"):
+        planner = MPPIPlanner(MPPIConfig(**common, compile=compile), dynamics, cost)
     else:
-        kernel = "binned" if name.endswith("binned") else "exact"
-        planner = SOPPIPlanner(SOPPIConfig(**common, svgd_steps=1, kernel=kernel), dynamics, cost)
+        kernel = "binned" if "binned" in name else "exact"
+        planner = SOPPIPlanner(SOPPIConfig(**common, svgd_steps=1, kernel=kernel, compile=compile), dynamics, cost)
     return planner, planner.initial_state()
 
 
@@ -48,7 +51,8 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="*", default=[1024, 4096, 16384, 65536])
     parser.add_argument("--horizon", type=int, default=80)
     parser.add_argument("--repeats", type=int, default=10)
-    parser.add_argument("--cases", nargs="*", default=list(CASES), choices=CASES)
+    parser.add_argument("--cases", nargs="*", default=list(DEFAULT_CASES), choices=CASES,
+                        help="the *_compiled cases (torch.compile; the first step of each K compiles) are opt-in")
     parser.add_argument("--max-kernel-gb", type=float, default=8.0, help="skip the exact kernel above this size")
     args = parser.parse_args()
     device = torch.device(args.device)
@@ -78,8 +82,9 @@ def main() -> None:
             ms = 1000 * statistics.median(times)
             peak = torch.cuda.max_memory_allocated(device) / 2**20 if cuda else None
             print(f"{name:<18}{K:>7}{ms:>10.2f}{'-' if peak is None else f'{peak:.0f}':>10}", flush=True)
+            compile_s = sum(getattr(planner, "compile_seconds", {}).values()) or None
             print(json.dumps({"case": name, "K": K, "horizon": args.horizon, "device": str(device), "ms": ms,
-                              "peak_mb": peak}))
+                              "peak_mb": peak, "compile_s": compile_s}))
             del planner, state
             if cuda:
                 torch.cuda.empty_cache()

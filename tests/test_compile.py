@@ -30,14 +30,15 @@ def test_compiled_mppi_equals_eager_and_reports_its_compile_time():
     assert list(seconds) == [(32, 6, 1)] and seconds[(32, 6, 1)] > 0  # compiled once for the one shape
 
 
-@pytest.mark.parametrize("kernel", ["binned", "exact"])
-def test_compiled_soppi_equals_eager_with_noise_and_reports_its_compile_time(kernel):
+# binned: H = 5 in programs of 2 timesteps, two full programs and a shorter last one (with the terminal
+# cost); exact: one timestep per program (smaller programs, a shorter compile)
+@pytest.mark.parametrize(("kernel", "timesteps"), [("binned", 2), ("exact", 1)])
+def test_compiled_soppi_equals_eager_with_noise_and_reports_its_compile_time(kernel, timesteps):
     x0 = torch.tensor([0.1, 0.5, 2.0, 1.0])
     plans = {}
     for compiled in (False, True):
-        # H = 5 in programs of 2 timesteps: two full programs and a shorter last one (the terminal cost)
         config = SOPPIConfig(compile=compiled, kernel=kernel, gradient_noise_std=0.5, svgd_steps=2,
-                             compile_timesteps=2, **{**CONFIG, "horizon": 5})
+                             compile_timesteps=timesteps, **{**CONFIG, "horizon": 5})
         planner = SOPPIPlanner(config, CartPoleDynamics(), cartpole_swingup_cost())
         state = planner.initial_state()
         actions = []

@@ -72,7 +72,9 @@ class SOPPIPlanner(SamplingPlanner):
             dynamo_config = torch._dynamo.config
             dynamo_config.recompile_limit = max(dynamo_config.recompile_limit, 64)
             self._refine_compiled = torch.compile(self._refine)
-            self._timestep_compiled = torch.compile(self._timestep)
+            # inductor's C++ wrapper: the generated program's buffer and extern-call bookkeeping runs in C++,
+            # not Python (~50 µs less per call on the cart-pole; it compiles longer)
+            self._timestep_compiled = torch.compile(self._timestep, options={"cpp_wrapper": True})
         # compiled with the default autograd source: torch.func.grad, so a whole timestep (M SVGD steps
         # and the dynamics step) is one graph
         self._functional_gradient = self._refine_compiled is not None and isinstance(gradient, AutogradGradient)
