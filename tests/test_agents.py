@@ -265,7 +265,8 @@ class NotDifferentiable(CartPoleDynamics):
 @pytest.mark.parametrize("device", ["cpu", pytest.param("cuda", marks=pytest.mark.skipif(
     not torch.cuda.is_available(), reason="no CUDA device"))])
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-@pytest.mark.parametrize(("name", "mode"), [("mppi", {}), ("soppi", {}), ("stein_mpc", {}), ("svg_mppi", {}),
+@pytest.mark.parametrize(("name", "mode"), [("mppi", {}), ("soppi", {}), ("soppi", {"kernel": "binned"}),
+                                            ("stein_mpc", {}), ("svg_mppi", {}),
                                             ("stein_mpc", {"grad_mode": "autograd", "iterations": 2}),
                                             ("svg_mppi", {"grad_mode": "autograd", "guide_iterations": 2})])
 def test_agents_run_on_every_device_and_dtype(name, mode, device, dtype, env, small):
