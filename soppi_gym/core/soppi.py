@@ -17,6 +17,7 @@ moves then only decide the weights) and ``u* = Σ w v`` (the moved samples).
 
 from __future__ import annotations
 
+import logging
 import time
 import warnings
 
@@ -100,9 +101,18 @@ class SOPPIPlanner(SamplingPlanner):
                 except (RuntimeError, NotImplementedError, TypeError):
                     self._functional_gradient = False
             start = time.perf_counter()
-            with warnings.catch_warnings():  # the binned kernel's FFT is complex: inductor leaves it to aten,
-                warnings.filterwarnings("ignore", message="Torchinductor does not support code generation for complex")
-                result = self._rollout(x0, samples)  # as intended, and would say so
+            # while compiling, inductor says that it leaves the binned kernel's complex FFT to aten (a warning)
+            # and that the C++ wrapper calls some aten ops through its proxy executor (a log line per op and
+            # program): both as intended, so both are kept quiet here
+            inductor_log = logging.getLogger("torch._inductor.ir")
+            level = inductor_log.level
+            inductor_log.setLevel(logging.ERROR)
+            try:
+                with warnings.catch_warnings():
+                    warnings.filterwarnings("ignore", message="Torchinductor does not support .*complex")
+                    result = self._rollout(x0, samples)
+            finally:
+                inductor_log.setLevel(level)
             self.compile_seconds[shape] = time.perf_counter() - start
             return result
         return self._rollout(x0, samples)

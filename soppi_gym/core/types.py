@@ -204,12 +204,14 @@ class MPPIConfig(PlannerConfig):
     (``u* = Σ w v``, the weighted mean of the clamped/moved samples). See :data:`UpdateRule`."""
     compile: bool = False
     """``torch.compile`` the planner's hot loop; off by default, results equal eager to float rounding, and
-    the first step of each new (K, H, nu) shape compiles (its seconds in ``planner.compile_seconds``).
-    MPPI: the rollout and the costs as one program, about 1.9× faster on the cart-pole at K=1000, H=80,
-    after ~50 s of compiling. SOPPI: its per-timestep SVGD step (gradient via ``torch.func.grad``, bandwidth,
-    kernel, update) as one graph; with ``kernel="binned"`` 2.6× faster at K=1000 (39 vs 101 ms) after
-    ~10 s of compiling, with the exact kernel about as fast as eager (165 vs 171 ms: eager's K×K kernel
-    is one GEMM), so use it with the binned kernel."""
+    the first step of each new (K, H, nu) shape compiles (its seconds in ``planner.compile_seconds``;
+    PyTorch caches compiled code on disk, so another process compiles the same program in seconds).
+    MPPI: the rollout and costs of the whole horizon as one program (cart-pole, K=1000, H=80: ~2 ms per
+    control step against ~6 eager, after ~50 s of compiling). SOPPI: programs of ``compile_timesteps``
+    timesteps (M SVGD steps with the gradient through ``torch.func.grad``, then the dynamics step);
+    with ``kernel="binned"`` ~15 ms per control step at K=500 against ~93 eager, after ~60 s of
+    compiling; with the exact kernel ~2.5x faster at K=500 and less at larger K (its K×K kernel is
+    memory-bound either way)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -248,8 +250,8 @@ class SOPPIConfig(MPPIConfig):
     compile_timesteps: int = 4
     """With ``compile=True`` (and the default autograd gradient): timesteps per compiled program. Each call
     of compiled code costs ~60-100 µs of guards and wrappers, so consecutive timesteps share one; the
-    compile time grows with it (cart-pole, K=500: 1 / 4 / 8 timesteps gave ~25 / 20 / 18 ms per control
-    step after ~12 / 35 / 65 s of compiling)."""
+    compile time grows with it (cart-pole, binned kernel, K=500, H=80: 1 / 2 / 4 / 8 timesteps gave
+    21.3 / 18.9 / 15.1 / 15.8 ms per control step after 35 / 42 / 60 / 92 s of compiling)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
