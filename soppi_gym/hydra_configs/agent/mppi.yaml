@@ -11,7 +11,7 @@ device: cpu
 dtype: float32
 seed: ${seed}
 update: null            # "noise" (u* = U + Σ w ε) or "samples" (u* = Σ w v)
-compile: null           # torch.compile the hot loop (MPPI: rollout and costs, ~50 s per new shape; SOPPI: its SVGD step, ~10 s, use with kernel=binned)
+compile: null           # torch.compile the hot loop (MPPI: the horizon's rollout and costs; SOPPI: programs of compile_timesteps timesteps, use with kernel=binned; ~1 min per new shape)
 nthread: null           # MuJoCo rollout threads (null: the CPU cores)
 reference: null         # reference policy the plan tracks: an SB3 .zip path, or false (null: the task's; walker: the shipped PPO)
 reference_weight: null  # R of the tracking term (null: the task's, else 0.1)

@@ -11,7 +11,7 @@ device: cpu
 dtype: float32
 seed: ${seed}
 update: null
-compile: null           # torch.compile the hot loop (MPPI: rollout and costs, ~50 s per new shape; SOPPI: its SVGD step, ~10 s, use with kernel=binned)
+compile: null           # torch.compile the hot loop (MPPI: the horizon's rollout and costs; SOPPI: programs of compile_timesteps timesteps, use with kernel=binned; ~1 min per new shape)
 svgd_steps: null        # M, SVGD steps per timestep
 svgd_step_size: null    # ε
 likelihood_scale: null  # α of the driving term
@@ -25,3 +25,4 @@ reference: null         # reference policy the plan tracks: an SB3 .zip path, or
 reference_weight: null  # R of the tracking term (null: the task's, else 0.1)
 kernel: null            # "exact" (dense K×K) or "binned" (1-D actions, O(K + bins))
 kernel_bins: null       # grid points of the binned kernel
+compile_timesteps: null  # timesteps per compiled program (compile=true)
