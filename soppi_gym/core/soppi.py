@@ -76,18 +76,19 @@ class SOPPIPlanner(SamplingPlanner):
             # inductor's C++ wrapper: the generated program's buffer and extern-call bookkeeping runs in C++,
             # not Python (~50 µs less per call on the cart-pole; it compiles longer)
             self._timestep_compiled = torch.compile(self._timestep, options={"cpp_wrapper": True})
-        # compiled with the default autograd source: torch.func.grad, so a whole timestep (M SVGD steps
-        # and the dynamics step) is one graph
+        # compiled with the default autograd source: torch.func.grad, so whole timesteps (M SVGD steps
+        # and the dynamics step) are one program
         self._functional_gradient = self._refine_compiled is not None and isinstance(gradient, AutogradGradient)
 
     def rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
         """Roll out with per-timestep SVGD. Returns ``(states [K, H, nx], moved actions [K, H, nu])``.
 
-        With ``compile=True`` each timestep runs as ``torch.compile``d code. With the default autograd
-        gradient (taken with ``torch.func.grad``) a whole timestep is one graph: the M SVGD steps (gradient,
-        bandwidth, kernel, update) and the dynamics step. For other gradient sources and for models that
-        step outside torch (MuJoCo's finite differences, learned-model surrogates) the SVGD step is
-        compiled with a graph break at the gradient, and the dynamics step runs eager. The first rollout
+        With ``compile=True`` the rollout runs as ``torch.compile``d code. With the default autograd
+        gradient (taken with ``torch.func.grad``) each ``config.compile_timesteps`` consecutive timesteps
+        are one program: per timestep the M SVGD steps (gradient, bandwidth, kernel, update) and the
+        dynamics step, with the noise drawn outside in the eager order. For other gradient sources and
+        for models that step outside torch (MuJoCo's finite differences, learned-model surrogates) the
+        SVGD step is compiled with a graph break at the gradient, and the dynamics step runs eager. The first rollout
         of a sample shape (K, H, nu) compiles (a few graphs: the timestep index becomes dynamic after its
         first change) and its seconds are kept in ``compile_seconds``.
         """
