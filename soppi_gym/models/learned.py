@@ -16,6 +16,7 @@ with ``torch.load(weights_only=True)``.
 from __future__ import annotations
 
 import math
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,11 +27,16 @@ import torch
 from torch import Tensor, nn
 
 __all__ = [
+    "MAX_EXPANSION",
+    "METADATA_BOUNDS",
     "RecurrentDynamicsModel",
     "Transitions",
     "WeightsError",
+    "check_declared_shapes",
+    "check_state_dict",
     "collect_transitions",
     "one_step_errors",
+    "read_weights_file",
     "split_episodes",
     "train_model",
 ]
@@ -144,24 +150,28 @@ class RecurrentDynamicsModel(nn.Module):
     ) -> RecurrentDynamicsModel:
         """Load a file written by :meth:`save` (``torch.load(weights_only=True)``), in eval mode.
 
+        The file's metadata is checked against its own tensors before the model is built: every tensor the
+        declared ``nx``, ``nu``, ``hidden_size``, ``num_layers`` and ``cell`` need must be in the file with
+        the declared shape (so a small file cannot make the loader allocate a large model), the sizes must lie
+        within :data:`METADATA_BOUNDS`, and every tensor must be finite.
+
         Args:
             path: the weights file.
             nx, nu, env_id: when given, the file must match them (``env_id`` may be a tuple of accepted ids).
 
         Raises:
             WeightsError: naming the file and what is wrong (missing, corrupt, another format, a
-                mismatched env or shape).
+                mismatched env or shape, a metadata field out of bounds or not fitting the tensors,
+                non-finite weights).
         """
         path = Path(path)
         if not path.is_file():
             raise WeightsError(f"weights file {path} does not exist (train one: python -m soppi_gym.train_dynamics)")
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as error:
-            raise WeightsError(f"weights file {path} is corrupt or not a torch file: {error}") from error
+        payload = read_weights_file(path)
         meta = payload.get("metadata") if isinstance(payload, dict) else None
         if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
             raise WeightsError(f"weights file {path} is not a {_FORMAT} file (metadata: {meta!r})")
+        _check_metadata(path, meta)
         accepted_ids = (env_id,) if isinstance(env_id, str) else env_id
         for name, expected in (("nx", nx), ("nu", nu), ("env_id", env_id)):
             matches = meta.get(name) in accepted_ids if name == "env_id" and expected is not None \
@@ -170,14 +180,100 @@ class RecurrentDynamicsModel(nn.Module):
                 raise WeightsError(
                     f"weights file {path} was trained for {name}={meta[name]!r}, but this task has {name}={expected!r}"
                 )
-        model = cls(meta["nx"], meta["nu"], meta["hidden_size"], meta["num_layers"], meta["history"], meta["cell"],
-                    meta.get("env_id"))
-        try:
-            model.load_state_dict(payload["state_dict"])
-        except (KeyError, RuntimeError) as error:
-            raise WeightsError(f"weights file {path} does not fit its own metadata: {error}") from error
-        model.extra = payload.get("extra", {})
+        state_dict = check_state_dict(path, payload.get("state_dict"))
+        arguments = (meta["nx"], meta["nu"], meta["hidden_size"], meta["num_layers"], meta["history"], meta["cell"],
+                     meta.get("env_id"))
+        with torch.device("meta"):  # the declared shapes, without allocating them
+            declared = {k: tuple(v.shape) for k, v in cls(*arguments).state_dict().items()}
+        fields = ", ".join(f"{k}={meta[k]!r}" for k in ("nx", "nu", "hidden_size", "num_layers", "cell"))
+        check_declared_shapes(path, declared, state_dict, f"its metadata ({fields})")
+        model = cls(*arguments)
+        model.load_state_dict(state_dict)
+        extra = payload.get("extra", {})
+        model.extra = extra if isinstance(extra, dict) else {}
         return model.eval()
+
+
+METADATA_BOUNDS = {"nx": 1 << 16, "nu": 1 << 16, "hidden_size": 1 << 14, "num_layers": 64, "history": 1 << 16}
+"""The largest value :meth:`RecurrentDynamicsModel.load` accepts for each size its files declare."""
+
+MAX_EXPANSION = 4
+"""A weights archive may unpack to at most this many times its size on disk (plus 1 MiB) before it is read."""
+
+
+def read_weights_file(path: str | Path) -> Any:
+    """The payload of a torch weights file, read with ``torch.load(weights_only=True)`` (no code runs).
+
+    A zip archive (what ``torch.save`` writes) whose entries declare more than :data:`MAX_EXPANSION` times its
+    size on disk is refused before anything is unpacked (``torch.save`` stores entries uncompressed).
+
+    Raises:
+        WeightsError: naming the file, when it is missing, corrupt, not a torch file, or over-compressed.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"weights file {path} does not exist")
+    size = path.stat().st_size
+    if zipfile.is_zipfile(path):
+        try:
+            with zipfile.ZipFile(path) as archive:
+                unpacked = sum(info.file_size for info in archive.infolist())
+        except (OSError, zipfile.BadZipFile) as error:
+            raise WeightsError(f"weights file {path} is corrupt: {error}") from error
+        if unpacked > MAX_EXPANSION * size + (1 << 20):
+            raise WeightsError(f"weights file {path} unpacks to {unpacked} bytes from {size} on disk (at most "
+                               f"{MAX_EXPANSION}x plus 1 MiB): refused as a compressed archive, not torch.save's")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:
+        raise WeightsError(f"weights file {path} is corrupt or not a torch file: {error}") from error
+
+
+def check_state_dict(path: str | Path, state_dict: Any) -> dict[str, Tensor]:
+    """``state_dict`` if it maps names to finite floating tensors; raises :class:`WeightsError` naming
+    ``path`` and the first offending entry otherwise."""
+    if not isinstance(state_dict, dict) or not state_dict:
+        raise WeightsError(f"weights file {path} has no state_dict (a non-empty dict of name -> tensor), got "
+                           f"{type(state_dict).__name__}")
+    for name, tensor in state_dict.items():
+        if not isinstance(name, str) or not isinstance(tensor, Tensor):
+            raise WeightsError(f"weights file {path}: state_dict entry {name!r} is not a named tensor "
+                               f"({type(tensor).__name__})")
+        if not tensor.is_floating_point():
+            raise WeightsError(f"weights file {path}: tensor {name!r} has dtype {tensor.dtype}, expected a float dtype")
+        if not bool(torch.isfinite(tensor).all()):
+            raise WeightsError(f"weights file {path}: tensor {name!r} holds NaN or infinite values")
+    return state_dict
+
+
+def check_declared_shapes(path: str | Path, declared: dict[str, tuple[int, ...]], state_dict: dict[str, Tensor],
+                          source: str) -> None:
+    """Raise :class:`WeightsError` unless ``state_dict`` holds exactly the tensors ``declared`` names, with
+    the declared shapes; ``source`` says where the declaration came from (for the message)."""
+    missing = sorted(set(declared) - set(state_dict))
+    unexpected = sorted(set(state_dict) - set(declared))
+    if missing or unexpected:
+        raise WeightsError(f"weights file {path} does not fit {source}: missing tensors {missing[:5]}, "
+                           f"unexpected tensors {unexpected[:5]}")
+    for name, shape in declared.items():
+        if tuple(state_dict[name].shape) != shape:
+            raise WeightsError(f"weights file {path} does not fit {source}: it declares shape {shape} for "
+                               f"{name!r}, the file holds {tuple(state_dict[name].shape)}")
+
+
+def _check_metadata(path: Path, meta: dict[str, Any]) -> None:
+    """Each declared size a positive integer within :data:`METADATA_BOUNDS`, ``cell`` gru or lstm."""
+    for name, bound in METADATA_BOUNDS.items():
+        value = meta.get(name)
+        if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= bound:
+            raise WeightsError(f"weights file {path}: metadata field {name} must be an integer in [1, {bound}], "
+                               f"got {value!r}")
+    if meta.get("cell") not in ("gru", "lstm"):
+        raise WeightsError(f"weights file {path}: metadata field cell must be 'gru' or 'lstm', "
+                           f"got {meta.get('cell')!r}")
+    if meta.get("env_id") is not None and not isinstance(meta["env_id"], str):
+        raise WeightsError(f"weights file {path}: metadata field env_id must be a string or null, "
+                           f"got {meta['env_id']!r}")
 
 
 # -- data ------------------------------------------------------------------------------------------------
