@@ -1,6 +1,7 @@
 """``python -m soppi_gym.report DIR``: write ``DIR/report.md`` and its figures from the runs under DIR.
 
-Reads every ``result.json`` below DIR (missing, partial or corrupt records are listed and skipped),
+Reads every ``result.json`` below DIR (a record that is partial, corrupt or breaks the schema is skipped,
+named on stderr with its field, and listed in the report; a duplicate of a row's seed is counted once),
 tabulates mean ± std per setting, one-tailed Welch (and paired-seed) t-tests for the comparisons the
 experiment config lists (default: SOPPI vs each other planner at equal K, and SOPPI at its smallest K vs
 the others at their largest), and draws the figures.
@@ -11,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from soppi_gym.experiments.report import write_report
+from soppi_gym.experiments.report import load_runs, write_report
 
 __all__ = ["main"]
 
@@ -29,10 +30,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         comparisons = args.compare or ("equal_k" if args.equal_k else None)
-        path = write_report(args.root, comparisons=comparisons, figures=not args.no_figures, out_dir=args.out)
+        path = write_report(args.root, comparisons=comparisons, figures=not args.no_figures, out_dir=args.out,
+                            strict=bool(args.compare))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    for problem in load_runs(args.root)[1]:
+        print(f"skipped {problem}", file=sys.stderr)
     print(path)
     return 0
 

@@ -231,7 +231,7 @@ def test_learned_dynamics_train_and_plan_through_the_app(tmp_path):
 def test_write_json_atomic_turns_arrays_and_non_finite_values_into_json(tmp_path):
     path = write_json_atomic(tmp_path / "r.json", {"a": np.arange(3), "b": math.inf, "c": (np.float32(1.5),)})
     assert json.loads(path.read_text()) == {"a": [0, 1, 2], "b": None, "c": [1.5]}
-    with pytest.raises(ValueError, match="not a complete run record"):
+    with pytest.raises(ValueError, match="field .status.: expected .complete."):
         load_result(path)
 
 
@@ -246,9 +246,10 @@ def test_welch_and_paired_p_values_match_scipy():
     assert math.isnan(welch_less([1.0], [2.0, 3.0]))
 
 
-def _run(label, seed, value, **agent):
+def _run(label, seed, value, metric="mse_theta", **agent):
     return {"label": label, "seed": seed, "agent": agent.get("name", "mppi"),
-            "config": {"agent": {"name": "mppi", "num_samples": 500, **agent}}, "metrics": {"mse_theta": value}}
+            "config": {"agent": {"name": "mppi", "num_samples": 500, **agent}, "env": {"name": "cartpole_swingup"}},
+            "metrics": {metric: value}}
 
 
 def test_rows_split_when_settings_differ_and_report_handles_not_settled(tmp_path):
@@ -257,7 +258,9 @@ def test_rows_split_when_settings_differ_and_report_handles_not_settled(tmp_path
     rows = group_runs(runs)
     assert [r.label for r in rows] == ["A, svgd_step_size=0.5", "A, svgd_step_size=1.0"]
     assert Row("B", [_run("B", 0, None)]).values("mse_theta") == {}
-    for i, run in enumerate([_run("A", 0, 1.0), _run("A", 1, None), _run("B", 0, 2.0), _run("B", 1, 3.0)]):
+    runs = [_run("A", 0, 1.0, "ts_theta_5"), _run("A", 1, None, "ts_theta_5"), _run("B", 0, 2.0, "ts_theta_5"),
+            _run("B", 1, 3.0, "ts_theta_5")]
+    for i, run in enumerate(runs):
         write_json_atomic(tmp_path / f"r{i}" / "result.json", {**run, "status": "complete"})
     text = write_report(tmp_path, comparisons=[["A", "B"]], figures=False).read_text()
-    assert "| A | 2 | 1.000 | mse_theta: 1 |" in text and "| A vs B | Welch p |" in text
+    assert "| A | 2 | 1.000 | ts_theta_5: 1 |" in text and "| A vs B | Welch p |" in text

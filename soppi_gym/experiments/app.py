@@ -18,18 +18,21 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 import soppi_gym  # registers the envs
 from soppi_gym.agents import AGENTS
 from soppi_gym.agents.sb3 import SB3Agent
+from soppi_gym.experiments.identity import code_version, identity_hash, run_identity, select_run_dir
 from soppi_gym.experiments.metrics import cartpole_metrics
 from soppi_gym.experiments.push_metrics import distance_errors, push_metrics
-from soppi_gym.experiments.results import RESULT_FILE, load_result, write_json_atomic
+from soppi_gym.experiments.results import RESULT_FILE, SCHEMA_VERSION, RecordError, load_result, write_result
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
 from soppi_gym.experiments.walker_metrics import torso_heights, walker_metrics
 
-__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "agent_label", "build_agent", "make_env", "run_experiment"]
+__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "RunOutcome", "agent_label", "build_agent", "execute_run", "make_env",
+           "run_experiment"]
 
 log = logging.getLogger(__name__)
 
@@ -50,8 +53,9 @@ DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "stein_mpc": "Stein MPC", "sv
 """How reports name each agent."""
 
 _NOT_HYPERPARAMETERS = ("name", "label")
-_AGENT_KEYS = ("gradients", "gradient_weights", "nthread", "reference", "reference_weight")  # not planner fields
-_SB3_KEYS = ("path", "algo", "vecnormalize", "deterministic", "device", "seed")
+_AGENT_KEYS = ("gradients", "gradient_weights", "nthread", "reference", "reference_weight",
+               "trust_pickle")  # agent keywords, not planner fields
+_SB3_KEYS = ("path", "algo", "vecnormalize", "deterministic", "device", "seed", "trust_pickle")
 _FIRST_ACTION_STEPS = (0, 25, 50, 100)  # t = 0, 0.5, 1, 2 s at dt = 0.02
 _FIRST_ACTION_SAMPLES = 1000
 
@@ -124,8 +128,9 @@ def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
     """The agent an ``agent`` config describes, for ``env``.
 
     Planner agents take every non-null key except ``name``, ``label`` and the agent keywords
-    (``gradients``, ``gradient_weights``, ``nthread``) as a hyperparameter; an unknown key raises
-    ``ValueError`` listing the valid ones. ``name: sb3`` loads a saved SB3 model.
+    (``gradients``, ``gradient_weights``, ``nthread``, ``reference``, ``reference_weight``, ``trust_pickle``)
+    as a hyperparameter; an unknown key raises ``ValueError`` listing the valid ones. ``name: sb3`` loads a
+    saved SB3 policy (a Stable-Baselines3 ``.zip`` only with ``trust_pickle: true``).
     """
     agent_config = _plain(dict(agent_config))
     name = agent_config.get("name")
@@ -139,7 +144,8 @@ def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
         return SB3Agent.load(agent_config["path"], algo=agent_config.get("algo"),
                              vecnormalize=agent_config.get("vecnormalize"),
                              device=agent_config.get("device") or "cpu",
-                             deterministic=bool(agent_config.get("deterministic", True)))
+                             deterministic=bool(agent_config.get("deterministic", True)),
+                             trust_pickle=bool(agent_config.get("trust_pickle") or False))
     fields = _planner_fields(name)
     agent_keywords = {k: agent_config[k] for k in _AGENT_KEYS if agent_config.get(k) is not None}
     hyperparameters = {k: v for k, v in agent_config.items()
@@ -206,74 +212,105 @@ class _RecordingAgent:
 
 
 def _resolved(cfg: Any) -> dict[str, Any]:
-    try:
-        from omegaconf import OmegaConf
-
-        if OmegaConf.is_config(cfg):
-            return OmegaConf.to_container(cfg, resolve=True)
-    except ImportError:  # pragma: no cover - hydra is a dependency
-        pass
+    if OmegaConf.is_config(cfg):
+        return OmegaConf.to_container(cfg, resolve=True)
     return dict(cfg)
 
 
 def make_env(env_config: Mapping[str, Any]) -> gym.Env:
     """``gym.make(env.id, **env.kwargs)``; kwargs may hold Hydra ``_target_`` nodes, instantiated first
     (e.g. ``env.kwargs.params={_target_: soppi_gym.models.cartpole.CartPoleParams, force_max: 5.0}``)."""
-    from hydra.utils import instantiate
-
     kwargs = dict(env_config.get("kwargs") or {})
     kwargs = {k: instantiate(v) if isinstance(v, Mapping) and "_target_" in v else v for k, v in kwargs.items()}
     return gym.make(env_config["id"], **kwargs)
 
 
-def _code_version() -> dict[str, str | None]:
-    """The package version and, in a git checkout, the commit (with ``+dirty`` for local changes)."""
-    import subprocess
+@dataclasses.dataclass(frozen=True)
+class RunOutcome:
+    """What :func:`execute_run` did: the run's record, the folder that holds it, and whether it was skipped."""
 
-    root = Path(__file__).resolve().parents[2]
-    commit = None
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, timeout=10, check=True).stdout.strip() or None
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-        if commit and dirty:
-            commit += "+dirty"
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return {"soppi_gym": soppi_gym.__version__, "git": commit}
+    record: dict[str, Any]
+    """The record (as ``result.json`` holds it)."""
+    run_dir: Path
+    """The folder of ``result.json`` (the one asked for, or ``<folder>_<n>`` when that held other settings)."""
+    skipped: bool
+    """True when a finished record of the same run was found and nothing was run."""
 
 
-def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
-    """Run (or skip) one experiment and return its record.
+def _check_run_config(config: Mapping[str, Any]) -> str:
+    # the run-level keys, checked before anything is built; returns the metrics' name
+    for key in ("agent", "env"):
+        if not isinstance(config.get(key), Mapping):
+            raise ValueError(f"{key} must be a config object (e.g. {key}=mppi), got {config.get(key)!r}")
+    seed = config.get("seed")
+    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**63:
+        raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
+    episode_steps = config.get("episode_steps")
+    if episode_steps is not None and (not isinstance(episode_steps, int) or isinstance(episode_steps, bool)
+                                      or episode_steps <= 0):
+        raise ValueError(f"episode_steps must be a positive integer or null, got {episode_steps!r}")
+    metric_name = config["env"].get("metrics") or "return"
+    if metric_name not in TASK_METRICS:
+        raise ValueError(f"env.metrics must be one of {sorted(TASK_METRICS)}, got {metric_name!r}")
+    return metric_name
 
-    Skips the run when ``output_dir/result.json`` is a complete record and ``overwrite`` is false; an
-    unreadable or partial one is reported and the run redone.
+
+def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
+    """Run one experiment, or skip it when its record exists: the Hydra app's job.
+
+    The whole config is built first (env, agent, reference and weights files), so a bad path fails the run
+    even when an old record exists. The run is then identified (:func:`~soppi_gym.experiments.identity.run_identity`
+    and the resolved planner config): when ``output_dir`` holds a complete record of the same run and
+    ``overwrite`` is false, nothing runs; a record of other settings is never reused, the run goes to
+    ``output_dir_<n>`` instead (:func:`~soppi_gym.experiments.identity.select_run_dir`); a damaged or
+    incomplete record is redone. The record is checked against the schema and written atomically.
     """
     output_dir = Path(output_dir)
     config = _resolved(cfg)
-    result_path = output_dir / RESULT_FILE
-    if result_path.exists() and not config.get("overwrite", False):
-        try:
-            record = load_result(result_path)
-            log.info("skipping %s: %s exists", output_dir, RESULT_FILE)
-            return record
-        except ValueError as error:
-            log.warning("rerunning: %s", error)
+    metric_name = _check_run_config(config)
     env_config, agent_config = config["env"], config["agent"]
     seed = int(config["seed"])
     env = make_env(env_config)
-    metric_name = env_config.get("metrics") or "return"
-    if metric_name not in TASK_METRICS:
-        raise ValueError(f"env.metrics must be one of {sorted(TASK_METRICS)}, got {metric_name!r}")
-    agent = build_agent(agent_config, env)
+    try:
+        agent = build_agent(agent_config, env)
+        planner_config = (dataclasses.asdict(agent.config) if dataclasses.is_dataclass(getattr(agent, "config", None))
+                          else None)  # every hyperparameter as the planner uses it (the config's nulls resolved)
+        identity = run_identity(config)
+        if config.get("overwrite", False):
+            run_dir = output_dir
+        else:
+            run_dir = select_run_dir(output_dir, identity, planner_config, check_planner=True)
+            if run_dir != output_dir:
+                log.warning("%s holds a record of other settings: this run goes to %s", output_dir, run_dir)
+            result_path = run_dir / RESULT_FILE
+            if result_path.exists():
+                try:
+                    record = load_result(result_path)
+                    log.info("skipping %s: its %s is this run's (identity %s)", run_dir, RESULT_FILE,
+                             identity_hash(identity))
+                    return RunOutcome(record, run_dir, skipped=True)
+                except RecordError as error:
+                    log.warning("rerunning: %s", error)
+        record = _run(config, env, agent, seed, metric_name)
+    finally:
+        env.close()
+    record.update(identity=identity, identity_hash=identity_hash(identity), planner_config=planner_config)
+    write_result(run_dir / RESULT_FILE, record)
+    return RunOutcome(load_result(run_dir / RESULT_FILE), run_dir, skipped=False)
+
+
+def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
+    """:func:`execute_run`, returning only the record."""
+    return execute_run(cfg, output_dir).record
+
+
+def _run(config: dict[str, Any], env: gym.Env, agent: Any, seed: int, metric_name: str) -> dict[str, Any]:
+    # the episode and its record (without the identity)
+    agent_config = config["agent"]
     label = agent_label(agent_config, agent)
     recorder = _RecordingAgent(agent, _FIRST_ACTION_STEPS)
-    episode_steps = config.get("episode_steps")
-    if episode_steps is not None and (not isinstance(episode_steps, int) or episode_steps <= 0):
-        raise ValueError(f"episode_steps must be a positive integer or null, got {episode_steps!r}")
     started = time.time()
-    episode = run_episode(recorder, env, max_steps=episode_steps, seed=seed,
+    episode = run_episode(recorder, env, max_steps=config.get("episode_steps"), seed=seed,
                           progress=f"{label} seed={seed}" if config.get("progress", True) else False)
     metrics = TASK_METRICS[metric_name](episode, env)
     extra_series = {}
@@ -281,20 +318,19 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
         extra_series["torso_height"] = torso_heights(episode.states[1:], getattr(env.unwrapped, "terrain", None))
     if metric_name == "push":  # the distance to the target (mm) at the start and after each push (Fig. 6)
         extra_series["distance_error_mm"] = distance_errors(episode.states, _push_target(env)) * 1e3
-    env.close()
     metrics["ms_per_step"] = float(np.mean(episode.plan_seconds) * 1e3) if len(episode.plan_seconds) else math.nan
-    record = {
+    log.info("%s seed=%d: %s", label, seed, dict(metrics))
+    return {
+        "schema_version": SCHEMA_VERSION,
         "status": "complete",
         "label": label,
         "agent": agent_config["name"],
-        "env": env_config["name"],
+        "env": config["env"]["name"],
         "seed": seed,
         "config": config,
         "metrics": metrics,
         "wall_seconds": time.time() - started,
-        "code": _code_version(),
-        "planner_config": dataclasses.asdict(agent.config) if dataclasses.is_dataclass(getattr(agent, "config", None))
-        else None,  # every hyperparameter as the planner used it (the config's nulls resolved)
+        "code": code_version(),
         "dt": episode.dt,
         "series": {
             "t": episode.times[1:],
@@ -307,6 +343,3 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
         "initial_state": episode.states[0],
         "first_actions": recorder.first_actions,
     }
-    write_json_atomic(result_path, record)
-    log.info("%s seed=%d: %s", label, seed, {k: v for k, v in metrics.items()})
-    return record

@@ -1,11 +1,14 @@
 """Tables, Welch t-tests and figures from a folder of run records (``python -m soppi_gym.report DIR``).
 
-Runs are grouped into rows by their label; runs with the same label whose agent configs differ in more
-than the seed are split, and the differing keys appended to the label, so no two settings are ever
-pooled. Settling times of runs that never settled are left out of a row's mean and counted instead
-(the paper's "did not converge" footnote). Every comparison is one-tailed: "row better than baseline"
-(a lower value for errors and times, a higher one for returns), with Welch's t-test over the runs and,
-where both rows share seeds, a paired t-test over the common seeds (common random numbers).
+Every record is checked against the schema (:class:`~soppi_gym.experiments.results.RunRecord`) first: a
+damaged one is skipped, named with its field, and listed in the report. Runs are grouped into rows by their
+label; runs with the same label whose agent configs differ in more than the seed are split, and the
+differing keys appended to the label, so no two settings are ever pooled; a second record of the same row
+and seed is listed as a duplicate and counted once. Settling times of runs that never settled are left out
+of a row's mean and counted instead (the paper's "did not converge" footnote). Every comparison is
+one-tailed: "row better than baseline" (a lower value for errors and times, a higher one for returns), with
+Welch's t-test over the runs and, where both rows share seeds, a paired t-test over the common seeds
+(common random numbers).
 """
 
 from __future__ import annotations
@@ -19,12 +22,14 @@ from typing import Any
 
 import numpy as np
 
-from soppi_gym.experiments.results import find_results, load_result
+from soppi_gym.experiments.report_figures import draw_figures
+from soppi_gym.experiments.results import RecordError, find_results, load_result
 
 __all__ = [
     "HIGHER_IS_BETTER",
     "MEDIAN_METRICS",
     "Row",
+    "check_comparisons",
     "default_comparisons",
     "group_runs",
     "load_runs",
@@ -52,6 +57,19 @@ class Row:
 
     label: str
     runs: list[dict[str, Any]] = field(default_factory=list)
+    duplicates: list[dict[str, Any]] = field(default_factory=list)
+    """Further records of a seed the row already has (not counted: the first record by path is used)."""
+
+    def __post_init__(self) -> None:
+        # one run per seed: a second record of the same seed is a duplicate, never counted twice
+        kept, seen = [], set()
+        for run in sorted(self.runs, key=lambda r: str(r.get("_path", ""))):
+            if run["seed"] in seen:
+                self.duplicates.append(run)
+            else:
+                seen.add(run["seed"])
+                kept.append(run)
+        self.runs = kept
 
     @property
     def agent(self) -> str:
@@ -85,12 +103,13 @@ class Row:
 
 
 def load_runs(root: str | Path) -> tuple[list[dict[str, Any]], list[str]]:
-    """Every complete run record under ``root``, and a message for each file that could not be used."""
+    """Every complete run record under ``root`` that follows the schema, and one message for each file that
+    does not (naming the file and the field)."""
     runs, problems = [], []
     for path in find_results(root):
         try:
             record = load_result(path)
-        except ValueError as error:
+        except RecordError as error:
             problems.append(str(error))
             continue
         record["_path"] = str(path)
@@ -267,9 +286,20 @@ def summary_table(rows: Sequence[Row], metrics: Sequence[str]) -> list[str]:
     return lines
 
 
+def check_comparisons(rows: Sequence[Row], comparisons: Sequence[Sequence[str]]) -> None:
+    """Raise ``ValueError`` naming the available row labels when a comparison names a row that does not exist."""
+    labels = [r.label for r in rows]
+    for pair in comparisons:
+        if isinstance(pair, str) or len(pair) != 2:
+            raise ValueError(f"each comparison must be [row, baseline], got {pair!r}")
+        missing = [label for label in pair if label not in labels]
+        if missing:
+            raise ValueError(f"comparison {list(pair)!r}: no row is labelled {missing[0]!r}; the rows are {labels}")
+
+
 def comparison_tables(rows: Sequence[Row], metrics: Sequence[str], comparisons: Sequence[Sequence[str]]) -> list[str]:
     """Markdown lines: for each pair (row, baseline), the Welch p-value per metric, then the paired
-    difference and p-value over common seeds."""
+    difference and p-value over common seeds (a pair naming a missing row gets a line that says so)."""
     by_label = {r.label: r for r in rows}
     lines = ["| Comparison (one-tailed: row better than baseline) | test | " + " | ".join(metrics) + " |",
              "|---|---|" + "---|" * len(metrics)]
@@ -306,8 +336,28 @@ def _update_rules(rows: Sequence[Row]) -> list[str]:
     return lines
 
 
-def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None = None,
-                 figures: bool = True, out_dir: str | Path | None = None) -> Path:
+def _duplicates(rows: Sequence[Row]) -> list[str]:
+    lines = []
+    for row in rows:
+        for dup in row.duplicates:
+            first = next(r for r in row.runs if r["seed"] == dup["seed"])
+            same = first["metrics"] == dup["metrics"]
+            lines.append(f"- {row.label}, seed {dup['seed']}: `{dup.get('_path')}` duplicates `{first.get('_path')}`"
+                         + ("" if same else " (with other metrics)"))
+    return lines
+
+
+def _provenance(runs: Sequence[dict[str, Any]]) -> str:
+    # which code made the runs: version and commit, with counts
+    counts: dict[str, int] = defaultdict(int)
+    for run in runs:
+        code = run.get("code") or {}
+        counts[f"soppi_gym {code.get('soppi_gym', '?')}" + (f" (git {code['git']})" if code.get("git") else "")] += 1
+    return "; ".join(f"{name}: {n} run{'s' if n != 1 else ''}" for name, n in sorted(counts.items()))
+
+
+def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | str | None = None,
+                 figures: bool = True, out_dir: str | Path | None = None, strict: bool = False) -> Path:
     """Write ``report.md`` (and PNG figures next to it) from every run record under ``root``.
 
     Args:
@@ -317,6 +367,8 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
             K only); None: what the runs' config lists (``report.comparisons``), else
             :func:`default_comparisons`.
         figures: also draw the figures (response bands, first-action distributions, metric vs K).
+        strict: raise ``ValueError`` (naming the rows there are) when a comparison names a row that does not
+            exist, instead of a table line that says so (the command line's ``--compare`` is strict).
     """
     root = Path(root)
     if not root.is_dir():
@@ -327,9 +379,16 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
     rows = group_runs(runs)
     names = sorted({str(run["config"].get("name")) for run in runs if run["config"].get("name")} - {"default"})
     title = names[0] if len(names) == 1 else root.name  # (rows added by plain runs are named "default")
-    lines = [f"# Report: {title}", "", f"{len(runs)} complete runs in {len(rows)} rows, from `{root}`."]
+    counted = sum(len(r.runs) for r in rows)
+    lines = [f"# Report: {title}", "", f"{counted} complete runs in {len(rows)} rows, from `{root}`."]
+    if runs:
+        lines += ["", f"Code: {_provenance(runs)}."]
     if problems:
         lines += ["", f"Skipped {len(problems)} unusable record(s):", *[f"- {p}" for p in problems]]
+    duplicates = _duplicates(rows)
+    if duplicates:
+        lines += ["", f"Ignored {len(duplicates)} duplicate record(s) (same row and seed; the first is used):",
+                  *duplicates]
     if not rows:
         lines += ["", "No complete runs yet."]
         out = out_dir / "report.md"
@@ -341,6 +400,8 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
         comparisons = listed[0] if listed else None
     if comparisons is None or comparisons == "equal_k":
         comparisons = default_comparisons(rows, across_k=comparisons is None)
+    elif strict:
+        check_comparisons(rows, comparisons)
     metrics = _metric_names(rows)
     lines += ["", "## Results (mean ± std over seeds)", "", *summary_table(rows, metrics)]
     settling_note = ("Settling times of runs that did not settle are left out of the mean and counted in the last "
@@ -354,8 +415,6 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | None =
                   "(row − baseline) over common seeds and its one-tailed paired t-test. Bold: p < 0.05.", "",
                   *comparison_tables(rows, metrics, comparisons)]
     if figures:
-        from soppi_gym.experiments.report_figures import draw_figures
-
         written = draw_figures(rows, out_dir)
         if written:
             lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in written]

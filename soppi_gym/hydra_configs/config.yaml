@@ -10,7 +10,7 @@ defaults:
 seed: 0                 # seeds the env reset and the agent's random generator
 episode_steps: null     # stop after this many env steps (null: the env's own episode length)
 name: default           # the sweep's folder: multirun/<name>/
-overwrite: false        # rerun even when the run's result.json exists
+overwrite: false        # rerun (and replace the record) even when the folder holds this run's result.json
 progress: true          # progress bar of the episode
 gradient_iterations: null  # iterations per step of the gradient baselines (*_autograd; null: their default, 100)
 gradient_noise: 1.0     # std of the Gaussian noise the *_noisy agents add to every gradient (the paper's noisy trials)
@@ -26,11 +26,13 @@ hydra:
   callbacks:
     progress:
       _target_: soppi_gym.experiments.sweep_progress.SweepProgress
+  # a folder that holds the record of other settings is never reused: the run goes to <folder>_1, _2, ...
+  # (soppi_gym.experiments.identity); a folder with this run's record is skipped
   run:
-    dir: logs/${agent.name}/${env.name}_${seed}
+    dir: ${soppi_run_dir:logs/${agent.name}/${env.name}_${seed}}
   sweep:
     dir: multirun/${name}
-    subdir: ${hydra:job.override_dirname}
+    subdir: ${soppi_sweep_subdir:${hydra:job.override_dirname}}
   job:
     name: soppi_gym
     chdir: false

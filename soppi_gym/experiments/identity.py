@@ -1,0 +1,194 @@
+"""What identifies a run, where its record goes, and which code made it.
+
+A run is identified by everything that decides its result (:func:`run_identity`): the resolved ``agent``
+and ``env`` configs, the ``seed``, ``episode_steps`` and the installed ``soppi_gym`` version. The app
+(:func:`soppi_gym.experiments.app.run_experiment`) skips a run only when the folder's record has the same
+identity *and* the same resolved planner config; a folder holding a record of other settings is never
+reused: the run goes to the first free folder ``<folder>_1``, ``<folder>_2``, ... (rl-zoo's suffixes) or to
+the one among them that holds its record (:func:`select_run_dir`).
+
+Hydra's run and sweep folders are chosen the same way before Hydra writes anything into them, through
+the resolvers ``${soppi_run_dir:...}`` and ``${soppi_sweep_subdir:...}`` of the app's ``config.yaml``, so a
+folder's ``.hydra/config.yaml`` always describes its ``result.json``.
+
+Code version policy: a record made by another ``soppi_gym`` version is rerun; the git commit (recorded
+only when the package itself runs from a git checkout of this project) is provenance, listed by the
+report, and does not force a rerun, so a long sweep resumes across commits of one version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import subprocess
+from collections.abc import Mapping
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+import soppi_gym
+from soppi_gym.experiments.results import RESULT_FILE, RecordError, load_record, to_jsonable
+
+__all__ = ["IDENTITY_KEYS", "code_version", "identity_hash", "record_matches", "run_identity", "select_run_dir"]
+
+log = logging.getLogger(__name__)
+
+IDENTITY_KEYS = ("agent", "env", "seed", "episode_steps")
+"""The top-level app config keys that decide a run's result (with the package version)."""
+
+DISTRIBUTION = "soppi-gym"
+"""The name of this package's distribution (``pip install soppi-gym``)."""
+
+_MAX_SUFFIX = 1000  # <folder>_1 ... <folder>_999
+
+
+def _canonical(value: Any) -> Any:
+    # plain JSON values with sorted keys: two configs that print the same compare equal
+    return json.loads(json.dumps(to_jsonable(value), sort_keys=True, allow_nan=False))
+
+
+def package_version() -> str:
+    """The installed distribution's version (``soppi_gym.__version__`` when it is not installed)."""
+    try:
+        return metadata.version(DISTRIBUTION)
+    except metadata.PackageNotFoundError:
+        return soppi_gym.__version__
+
+
+def run_identity(config: Mapping[str, Any], version: str | None = None) -> dict[str, Any]:
+    """What decides a run's result: the resolved ``agent``, ``env``, ``seed`` and ``episode_steps`` of an app
+    config, and the ``soppi_gym`` version (default: the installed one)."""
+    if OmegaConf.is_config(config):
+        config = OmegaConf.to_container(config, resolve=True)
+    missing = [k for k in ("agent", "env", "seed") if k not in config]
+    if missing:
+        raise ValueError(f"config is missing {missing}: expected the app's config (agent, env, seed, ...)")
+    identity = {k: config.get(k) for k in IDENTITY_KEYS}
+    identity["soppi_gym"] = package_version() if version is None else version
+    return _canonical(identity)
+
+
+def identity_hash(identity: Mapping[str, Any]) -> str:
+    """A short, stable hash (12 hex digits) of an identity."""
+    text = json.dumps(_canonical(identity), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def record_matches(record: Mapping[str, Any], identity: Mapping[str, Any],
+                   planner_config: Mapping[str, Any] | None = None, *, check_planner: bool = False) -> bool:
+    """Whether a record was made by a run of this identity (and, with ``check_planner``, with this resolved
+    planner config). Records written before identities were stored are compared through their config."""
+    stored = record.get("identity")
+    if stored is None:
+        version = (record.get("code") or {}).get("soppi_gym")
+        stored = run_identity(record["config"], version=version or "unknown")
+    if _canonical(stored) != _canonical(identity):
+        return False
+    return not check_planner or _canonical(record.get("planner_config")) == _canonical(planner_config)
+
+
+def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    # the dotted keys where two canonical identities differ (for the log line)
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for key in sorted(set(a) | set(b)):
+            out += _differences(a.get(key), b.get(key), f"{prefix}{key}.")
+        return out
+    return [] if a == b else [f"{prefix[:-1]}: {a!r} -> {b!r}"]
+
+
+def select_run_dir(base: str | Path, identity: Mapping[str, Any], planner_config: Mapping[str, Any] | None = None,
+                   *, check_planner: bool = False) -> Path:
+    """The folder for a run: ``base`` or the first of ``base_1``, ``base_2``, ... that holds no complete record
+    or holds this run's record. A folder with a damaged record counts as free (the run redoes it)."""
+    base = Path(base)
+    for n in range(_MAX_SUFFIX):
+        folder = base if n == 0 else base.with_name(f"{base.name}_{n}")
+        path = folder / RESULT_FILE
+        if not path.exists():
+            return folder
+        try:
+            record = load_record(path).as_dict()
+        except RecordError:
+            return folder
+        if record_matches(record, identity, planner_config, check_planner=check_planner):
+            return folder
+        if n == 0:
+            stored = record.get("identity") or run_identity(record["config"], (record.get("code") or {}).get(
+                "soppi_gym") or "unknown")
+            changed = _differences(_canonical(stored), _canonical(identity)) or ["the resolved planner config"]
+            log.info("%s holds a record of other settings (%s): not reusing it", folder, "; ".join(changed[:5]))
+    raise ValueError(f"{base}: {_MAX_SUFFIX} folders of other settings exist; pass another folder")
+
+
+def _resolved_root(root: Any) -> dict[str, Any]:
+    return {k: OmegaConf.to_container(root[k], resolve=True) if OmegaConf.is_config(root[k]) else root[k]
+            for k in IDENTITY_KEYS if k in root}
+
+
+def _run_dir_resolver(base: str, *, _root_: Any) -> str:
+    # ${soppi_run_dir:logs/...}: Hydra's run folder, chosen before Hydra writes into it
+    return str(select_run_dir(base, run_identity(_resolved_root(_root_))))
+
+
+def _sweep_subdir_resolver(subdir: str, *, _root_: Any) -> str:
+    # ${soppi_sweep_subdir:${hydra:job.override_dirname}}: a sweep job's folder under hydra.sweep.dir
+    sweep_dir = Path(str(_root_.hydra.sweep.dir))
+    chosen = select_run_dir(sweep_dir / (subdir or "job"), run_identity(_resolved_root(_root_)))
+    return str(chosen.relative_to(sweep_dir))
+
+
+OmegaConf.register_new_resolver("soppi_run_dir", _run_dir_resolver, replace=True)
+OmegaConf.register_new_resolver("soppi_sweep_subdir", _sweep_subdir_resolver, replace=True)
+
+
+def _git_commit(root: Path) -> str | None:
+    # the commit (+dirty) of a git checkout whose top level is ``root``; None otherwise
+    try:
+        top = subprocess.run(["git", "-C", str(root), "rev-parse", "--show-toplevel"], capture_output=True,
+                             text=True, timeout=10, check=True).stdout.strip()
+        if not top or Path(top).resolve() != root.resolve():
+            return None
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip() or None
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return f"{commit}+dirty" if commit and dirty else commit
+
+
+def _is_this_project(root: Path) -> bool:
+    # a source checkout of soppi_gym: its pyproject names our distribution and holds the package we run
+    try:
+        text = (root / "pyproject.toml").read_text()
+    except OSError:
+        return False
+    package = Path(soppi_gym.__file__).resolve().parent
+    return f'name = "{DISTRIBUTION}"' in text and package.parent == root.resolve()
+
+
+def code_version() -> dict[str, Any]:
+    """Provenance of the code that runs: the installed distribution's version, how it was installed
+    (``direct_url.json``: a local folder, editable or not, or a VCS URL and commit), and the git commit
+    only when the package itself is in a git checkout of this project (never the repository of whoever
+    installed it)."""
+    out: dict[str, Any] = {"soppi_gym": package_version(), "install": None, "git": None}
+    try:
+        direct = metadata.distribution(DISTRIBUTION).read_text("direct_url.json")
+    except metadata.PackageNotFoundError:
+        direct = None
+    if direct:
+        try:
+            info = json.loads(direct)
+            out["install"] = {"url": info.get("url"), "editable": bool(info.get("dir_info", {}).get("editable")),
+                              "commit": info.get("vcs_info", {}).get("commit_id")}
+        except (ValueError, AttributeError):
+            out["install"] = None
+    root = Path(soppi_gym.__file__).resolve().parents[1]
+    if _is_this_project(root):
+        out["git"] = _git_commit(root)
+    return out
