@@ -160,13 +160,6 @@ def test_cli_single_run_lands_in_the_rl_zoo_layout_and_console_script(tmp_path):
         assert help_text.returncode == 0 and "agent: mppi, sb3, soppi" in help_text.stdout
 
 
-def test_joblib_launcher_runs_a_sweep_in_parallel_processes(tmp_path):
-    result = _cli(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "agent=mppi", "agent.num_samples=16",
-                   "agent.horizon=5", "seed=0,1", "episode_steps=3", "name=pool", "progress=false"], tmp_path)
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert len(list((tmp_path / "multirun" / "pool").rglob("result.json"))) == 2
-
-
 def test_optuna_sweeper_tunes_on_the_objective(tmp_path):
     result = _cli(["+experiment=tune_soppi", "hydra.sweeper.n_trials=2", "agent.num_samples=16", "agent.horizon=5",
                    "episode_steps=3"], tmp_path)

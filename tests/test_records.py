@@ -295,7 +295,7 @@ def test_report_compare_with_an_unknown_label_exits_non_zero_naming_the_labels(t
 
 
 def test_the_joblib_sweep_counts_its_jobs_and_summarises_failures(tmp_path):
-    """Old code: every line said "[1 done …]" (each worker counted alone) and no summary was printed."""
+    """Jobs in parallel processes report to one count. Old code: every line said "[1 done …]" (each worker counted alone) and no summary was printed."""
     result = _cli(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY, "episode_steps=0,3",
                    "seed=0,1", "name=pool"], tmp_path)
     out = result.stdout + result.stderr
@@ -303,3 +303,4 @@ def test_the_joblib_sweep_counts_its_jobs_and_summarises_failures(tmp_path):
     assert "[4 jobs:" in out and "[1 jobs:" in out
     assert "sweep finished: 4 jobs, 2 ran, 0 skipped, 2 failed" in out
     assert out.count("failed: ") >= 2 and "episode_steps must be a positive integer" in out
+    assert len(list((tmp_path / "multirun" / "pool").rglob("result.json"))) == 2  # the two good jobs ran
