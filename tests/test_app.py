@@ -224,7 +224,7 @@ def test_learned_dynamics_train_and_plan_through_the_app(tmp_path):
 def test_write_json_atomic_turns_arrays_and_non_finite_values_into_json(tmp_path):
     path = write_json_atomic(tmp_path / "r.json", {"a": np.arange(3), "b": math.inf, "c": (np.float32(1.5),)})
     assert json.loads(path.read_text()) == {"a": [0, 1, 2], "b": None, "c": [1.5]}
-    with pytest.raises(ValueError, match="field .status.: expected .complete."):
+    with pytest.raises(ValueError, match=r"field .status.: expected .complete."):
         load_result(path)
 
 

@@ -245,7 +245,7 @@ def test_the_schema_names_the_damaged_field(clean_record, name):
 def test_the_writer_refuses_what_the_reader_would(tmp_path, clean_record):
     record = copy.deepcopy(clean_record)
     record["metrics"]["mse_x"] = float("nan")  # JSON stores it as null: not a finished run
-    with pytest.raises(RecordError, match="metrics.mse_x"):
+    with pytest.raises(RecordError, match=r"metrics\.mse_x"):
         write_result(tmp_path / "result.json", record)
     assert not (tmp_path / "result.json").exists()
     (tmp_path / "inf.json").write_text(json.dumps(clean_record).replace('"mse_x": ', '"mse_x": Infinity, "x": ', 1))
@@ -295,7 +295,8 @@ def test_report_compare_with_an_unknown_label_exits_non_zero_naming_the_labels(t
 
 
 def test_the_joblib_sweep_counts_its_jobs_and_summarises_failures(tmp_path):
-    """Jobs in parallel processes report to one count. Old code: every line said "[1 done …]" (each worker counted alone) and no summary was printed."""
+    """Jobs in parallel processes report to one count. Old code: every line said "[1 done …]" (each worker
+    counted alone) and no summary was printed."""
     result = _cli(["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY, "episode_steps=0,3",
                    "seed=0,1", "name=pool"], tmp_path)
     out = result.stdout + result.stderr
