@@ -37,10 +37,11 @@ bench-rollout: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) benchmarks/rollout.py
 
 # the walker task's shipped files: the PPO reference gait (~14 min on 2 cores) and the learned model (~2 min)
+# install=true: replace the shipped reference gait (assets/reference/walker2d/, a pickle-free export)
 walker-assets: $(STAMP)
-	OMP_NUM_THREADS=1 $(PY) -m soppi_gym.train_reference env=walker2d progress=false
+	OMP_NUM_THREADS=1 $(PY) -m soppi_gym.train_reference env=walker2d progress=false install=true
 	OMP_NUM_THREADS=1 $(PY) -m soppi_gym.train_dynamics env=walker2d \
-	    policy=soppi_gym/assets/reference/walker2d/model.zip policy_noise=0.3 num_steps=40000 \
+	    policy=soppi_gym/assets/reference/walker2d policy_noise=0.3 num_steps=40000 \
 	    random_steps=10000 epochs=20 progress=false out=soppi_gym/assets/dynamics/walker2d.pt \
 	    hydra.run.dir=logs/train_dynamics/walker2d_shipped
 	cp logs/train_dynamics/walker2d_shipped/train_result.json soppi_gym/assets/dynamics/walker2d_train_result.json

@@ -1,9 +1,14 @@
 """``python -m soppi_gym.train_sb3 env=cartpole_swingup algo=ppo total_timesteps=…``: train a
 Stable-Baselines3 policy on an env of the experiments app and save it with its normalisation statistics.
 
-Writes ``model.zip``, ``model_vecnormalize.pkl`` (with ``normalize=true``) and ``train_result.json``
-(the config, training seconds, and the mean return and length of ``eval_episodes`` deterministic
-episodes) into the run folder (``logs/train_sb3/<algo>/<env>_<seed>/``).
+Writes into the run folder (``logs/train_sb3/<algo>/<env>_<seed>/``):
+
+- the pickle-free export ``policy.json``, ``policy.pt`` and ``vecnormalize.npz`` (with ``normalize=true``),
+  which ``python -m soppi_gym agent=sb3 agent.path=<run folder>`` and ``reference=<run folder>`` load without
+  running code from the files (see :mod:`soppi_gym.agents.sb3`);
+- SB3's own ``model.zip`` and ``model_vecnormalize.pkl`` (pickled: they load only with ``trust_pickle``);
+- ``train_result.json``: the config, training seconds, and the mean return and length of ``eval_episodes``
+  deterministic episodes of the exported policy.
 """
 
 from __future__ import annotations
@@ -12,30 +17,30 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import hydra
+import numpy as np
+import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
+
+import soppi_gym  # noqa: F401  (registers the envs)
+from soppi_gym.agents.sb3 import SB3Agent, algorithm_class, export_safe, vecnormalize_path
+from soppi_gym.experiments.results import write_json_atomic
+from soppi_gym.experiments.runner import run_episode
 
 __all__ = ["main", "train"]
 
 
 def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
-    """Train, save and evaluate as ``cfg`` says (see the module docstring); returns the summary."""
-    import gymnasium as gym
-    import numpy as np
-    import torch
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    import soppi_gym  # noqa: F401  (registers the envs)
-    from soppi_gym.agents.sb3 import SB3Agent, _algorithm_class, vecnormalize_path
-    from soppi_gym.experiments.results import write_json_atomic
-    from soppi_gym.experiments.runner import run_episode
-
+    """Train, save, export and evaluate as ``cfg`` says (see the module docstring); returns the summary, whose
+    ``policy`` is the export folder (``output_dir``) and ``model`` SB3's zip."""
     config = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
     if not isinstance(config["total_timesteps"], int) or config["total_timesteps"] <= 0:
         raise ValueError(f"total_timesteps must be a positive integer, got {config['total_timesteps']!r}")
-    algorithm = _algorithm_class(config["algo"])
+    algorithm = algorithm_class(config["algo"])
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     env_config = config["env"]
@@ -53,7 +58,8 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     model.save(model_path)
     if config["normalize"]:
         venv.save(vecnormalize_path(model_path))
-    agent = SB3Agent.load(model_path, algo=config["algo"], device=config["device"])
+    export_safe(model, output_dir, venv if config["normalize"] else None, algo=config["algo"])
+    agent = SB3Agent.load(output_dir, device=config["device"])  # the export, as users load it
     returns, lengths = [], []
     for episode in range(config["eval_episodes"]):
         env = gym.make(env_config["id"], **(env_config.get("kwargs") or {}))
@@ -61,7 +67,7 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
         returns.append(result.total_reward)
         lengths.append(len(result.actions))
         env.close()
-    summary = {"config": config, "train_seconds": seconds, "model": str(model_path),
+    summary = {"config": config, "train_seconds": seconds, "policy": str(output_dir), "model": str(model_path),
                "eval_mean_return": float(np.mean(returns)) if returns else None,
                "eval_mean_length": float(np.mean(lengths)) if lengths else None,
                "eval_returns": returns}
@@ -73,8 +79,9 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
 def main(cfg: DictConfig) -> None:
     """Hydra entry point."""
     summary = train(cfg, HydraConfig.get().runtime.output_dir)
-    print(f"saved {summary['model']}: eval mean return {summary['eval_mean_return']:.2f}, "
-          f"mean length {summary['eval_mean_length']:.0f} ({summary['train_seconds']:.0f} s of training)")
+    print(f"saved {summary['policy']} (pickle-free: agent.path={summary['policy']}) and SB3's {summary['model']}: "
+          f"eval mean return {summary['eval_mean_return']:.2f}, mean length {summary['eval_mean_length']:.0f} "
+          f"({summary['train_seconds']:.0f} s of training)")
 
 
 if __name__ == "__main__":

@@ -26,19 +26,20 @@ from soppi_gym.agents.reference import (
     SB3Reference,
     as_reference_policy,
 )
-from soppi_gym.agents.sb3 import SB3Agent, vecnormalize_path
+from soppi_gym.agents.sb3 import SB3Agent, export_safe, vecnormalize_path
 from soppi_gym.costs.walker import WalkerCost
 from soppi_gym.envs.mujoco_tasks import SHIPPED_WALKER_DYNAMICS
 from soppi_gym.envs.walker import StairsTerrain, Walker2dStairsEnv, walker_feet_x, walker_observation
 from soppi_gym.envs.wrappers import MujocoSimulator
 from soppi_gym.experiments.walker_metrics import walker_metrics, walking_time
 
-SHIPPED_REFERENCE = REFERENCE_DIR / "walker2d" / "model.zip"
+SHIPPED_REFERENCE = REFERENCE_DIR / "walker2d" / "policy.json"
 
 
 @pytest.fixture(scope="module")
 def small_reference(tmp_path_factory):
-    """A briefly trained PPO with non-trivial VecNormalize statistics, saved like train_sb3 saves it."""
+    """A briefly trained PPO with non-trivial VecNormalize statistics, saved like train_sb3 saves it: the
+    folder holds the pickle-free export (returned) and SB3's own model.zip / model_vecnormalize.pkl."""
     folder = tmp_path_factory.mktemp("reference")
     venv = VecNormalize(make_vec_env("Walker2d-v5", n_envs=1, seed=0))
     model = PPO("MlpPolicy", venv, n_steps=128, batch_size=64, n_epochs=1, seed=0, device="cpu")
@@ -46,7 +47,7 @@ def small_reference(tmp_path_factory):
     path = folder / "model.zip"
     model.save(path)
     venv.save(vecnormalize_path(path))
-    return path
+    return export_safe(model, folder, venv)
 
 
 def _state(env):
@@ -69,7 +70,7 @@ def test_reference_returns_the_sb3_models_deterministic_action(small_reference):
     # an SB3 model object, an SB3Agent and a plain function work too
     np.testing.assert_allclose(as_reference_policy(agent)(torch.as_tensor(obs[None]))[0].numpy(),
                                agent.predict(obs)[0], atol=1e-6)
-    model = PPO.load(small_reference)
+    model = PPO.load(small_reference / "model.zip")
     np.testing.assert_allclose(as_reference_policy(model)(torch.as_tensor(obs[None]))[0].numpy(),
                                model.predict(obs, deterministic=True)[0], atol=1e-6)
     function = as_reference_policy(lambda o: np.full(6, 0.25))

@@ -5,8 +5,10 @@ The walker task follows the paper: the running cost gains a tracking term ``(v_t
 u_ref,t)``, where ``u_ref,0..H−1`` are the actions the reference takes when it is rolled forward from the
 current state with its own actions, and the shifted plan's last action is the reference's action at the
 plan's next-to-last state, ``PPO(x_{N−1})``. :class:`ReferenceTracker` does both, for any agent:
-``SOPPIAgent(env, reference=PPO.load("model.zip"))`` (or ``reference="path/model.zip"``, or a function of
-the observation). The walker envs load the shipped PPO gait by default (:func:`default_reference_path`).
+``SOPPIAgent(env, reference=PPO.load("model.zip"))``, or ``reference="path/folder"`` (a pickle-free export,
+see :mod:`soppi_gym.agents.sb3`), or a function of the observation. A path to SB3's own ``model.zip`` loads
+only with ``trust_pickle=True`` (SB3 unpickles it, and a crafted file runs code). The walker envs load the
+shipped PPO gait by default (:func:`default_reference_path`, a pickle-free export).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from soppi_gym.agents.sb3 import POLICY_FILE, SB3Agent, is_safe_export
 from soppi_gym.core.types import Cost, Dynamics, PlanState
 
 __all__ = [
@@ -35,16 +38,18 @@ __all__ = [
 ]
 
 REFERENCE_DIR = Path(__file__).resolve().parent.parent / "assets" / "reference"
-"""Where ``python -m soppi_gym.train_reference env=<name>`` installs a reference (``<name>/model.zip``)."""
+"""Where ``python -m soppi_gym.train_reference env=<name> install=true`` installs a reference: the
+pickle-free export folder ``<name>/`` (``policy.json``, ``policy.pt``, ``vecnormalize.npz``)."""
 
 
 def default_reference_path(env_name: str) -> Path:
-    """The shipped reference model of an app env name (``"walker2d"``); raises if it is not installed."""
-    path = REFERENCE_DIR / env_name / "model.zip"
-    if not path.is_file():
+    """The shipped reference of an app env name (``"walker2d"``): its pickle-free export folder; raises
+    ``FileNotFoundError`` if it is not installed."""
+    path = REFERENCE_DIR / env_name
+    if not is_safe_export(path):
         raise FileNotFoundError(
-            f"no reference policy is installed for {env_name!r} ({path} is missing); make it with "
-            f"`python -m soppi_gym.train_reference env={env_name}` or pass reference="
+            f"no reference policy is installed for {env_name!r} ({path / POLICY_FILE} is missing); make it with "
+            f"`python -m soppi_gym.train_reference env={env_name} install=true` or pass reference="
         )
     return path
 
@@ -105,14 +110,17 @@ class CallableReference:
         return torch.from_numpy(np.stack(rows))
 
 
-def as_reference_policy(reference: Any) -> ReferencePolicy:
-    """A :class:`ReferencePolicy` from a model path (``.zip`` with its statistics next to it), an SB3 model,
-    an :class:`~soppi_gym.agents.sb3.SB3Agent`, an SB3-style object with ``predict``, or a function of one
-    observation."""
-    from soppi_gym.agents.sb3 import SB3Agent
+def as_reference_policy(reference: Any, *, trust_pickle: bool = False) -> ReferencePolicy:
+    """A :class:`ReferencePolicy` from a path (a pickle-free export folder, or — only with
+    ``trust_pickle=True`` — an SB3 ``.zip`` with its statistics next to it), an SB3 model, an
+    :class:`~soppi_gym.agents.sb3.SB3Agent`, an SB3-style object with ``predict``, or a function of one
+    observation.
 
+    Raises:
+        UntrustedFileError: (a ``ValueError``) for a path to a pickled SB3 file without ``trust_pickle=True``.
+    """
     if isinstance(reference, (str, Path)):
-        return SB3Reference.from_agent(SB3Agent.load(reference))
+        return SB3Reference.from_agent(SB3Agent.load(reference, trust_pickle=trust_pickle))
     if isinstance(reference, (SB3Reference, CallableReference)):
         return reference
     if isinstance(reference, SB3Agent):
@@ -124,7 +132,8 @@ def as_reference_policy(reference: Any) -> ReferencePolicy:
     if callable(reference):
         return CallableReference(reference)
     raise ValueError(
-        "reference must be a path to an SB3 model .zip, an SB3 model or SB3Agent, or a function "
+        "reference must be a path (a pickle-free export folder, or an SB3 .zip with trust_pickle=True), an SB3 "
+        "model or SB3Agent, or a function "
         f"observation -> action; got {type(reference).__name__}"
     )
 
@@ -184,11 +193,12 @@ class ReferenceTracker:
         weight: the tracking weight R (see :class:`ReferenceTrackingCost`).
         fill_last: make the last action ``policy(x_{N−1})`` (the paper's ``U_init``).
         warm_start: start each episode's plan from the reference's actions.
+        trust_pickle: let a path to SB3's pickled ``.zip`` / ``.pkl`` load (they run code when crafted).
     """
 
     def __init__(self, policy: Any, observation: Callable[[Tensor], Tensor], weight: float = 0.1,
-                 fill_last: bool = True, warm_start: bool = True) -> None:
-        self.policy = as_reference_policy(policy)
+                 fill_last: bool = True, warm_start: bool = True, *, trust_pickle: bool = False) -> None:
+        self.policy = as_reference_policy(policy, trust_pickle=trust_pickle)
         self.observation = observation
         self.weight = float(weight)
         self.fill_last = bool(fill_last)

@@ -184,7 +184,8 @@ def _add_walker_defaults(task: PlanningTask, env: Any) -> None:
     observation = task.observation_from_state
 
     def shipped_reference(weight: float = WALKER_REFERENCE_WEIGHT) -> ReferenceTracker:
-        # loaded only when the agent uses the default (reference=None)
+        # loaded only when the agent uses the default (reference=None); the shipped reference is a pickle-free
+        # export (assets/reference/walker2d/policy.json), so it loads without trust_pickle
         return ReferenceTracker(default_reference_path("walker2d"), observation, weight)
 
     task.reference = shipped_reference

@@ -6,7 +6,8 @@ defaults:
   - _self_
 
 num_steps: 20000        # transitions recorded with `policy`
-policy: random          # "random" (smoothed uniform actions) or the path of a saved SB3 model (.zip)
+policy: random          # "random" (smoothed uniform actions), or a saved SB3 policy: a pickle-free export folder (train_sb3's run folder), or an SB3 .zip with trust_pickle=true
+trust_pickle: false     # true lets policy= be SB3's pickled .zip/.pkl, which runs code if crafted: only files you trust
 policy_noise: 0.1       # std of Gaussian noise added to a policy's actions (in action-range units)
 random_steps: 0         # extra transitions with random actions (to mix random and policy data)
 action_smoothing: 0.8   # s of the random actions a_t = s a_{t-1} + sqrt(1-s²) ξ

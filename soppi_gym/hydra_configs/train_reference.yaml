@@ -1,6 +1,8 @@
 # `python -m soppi_gym.train_reference env=walker2d`: train the SB3 PPO reference gait the walker task
-# tracks, evaluate it, and install model.zip, model_vecnormalize.pkl and train_result.json into the package
-# (soppi_gym/assets/reference/<env.name>/), where the walker agents load it by default.
+# tracks and evaluate it. The run folder gets the pickle-free export (policy.json, policy.pt,
+# vecnormalize.npz), SB3's model.zip/.pkl and train_result.json; use it as reference=<run folder>.
+# `install=true` also copies the export and train_result.json into the package
+# (soppi_gym/assets/reference/<env.name>/), replacing the shipped reference the walker agents load by default.
 defaults:
   - env: walker2d
   - _self_
@@ -15,7 +17,7 @@ policy: MlpPolicy
 algo_kwargs: null          # SB3's PPO defaults
 eval_episodes: 5
 progress: true
-install: true              # copy the files into soppi_gym/assets/reference/<env.name>/
+install: false             # true: replace the package's shipped reference (assets/reference/<env.name>/) with this run's
 
 hydra:
   run:

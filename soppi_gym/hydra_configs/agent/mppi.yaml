@@ -13,5 +13,6 @@ seed: ${seed}
 update: null            # "noise" (u* = U + Σ w ε) or "samples" (u* = Σ w v)
 compile: null           # torch.compile the hot loop (MPPI: the horizon's rollout and costs; SOPPI: programs of compile_timesteps timesteps, use with kernel=binned; ~1 min per new shape)
 nthread: null           # MuJoCo rollout threads (null: the CPU cores)
-reference: null         # reference policy the plan tracks: an SB3 .zip path, or false (null: the task's; walker: the shipped PPO)
+reference: null         # reference policy the plan tracks: a pickle-free export folder (train_sb3's run folder), an SB3 .zip with trust_pickle=true, or false (null: the task's; walker: the shipped PPO)
 reference_weight: null  # R of the tracking term (null: the task's, else 0.1)
+trust_pickle: false     # true lets reference= load SB3's pickled .zip/.pkl, which runs code if crafted: only files you trust

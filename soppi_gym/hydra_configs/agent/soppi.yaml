@@ -21,8 +21,9 @@ gradient_noise_std: null  # std of Gaussian noise added to every gradient (the p
 gradients: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
 gradient_weights: null  # the learned model's weights file (gradients=learned)
 nthread: null           # MuJoCo rollout threads (null: the CPU cores)
-reference: null         # reference policy the plan tracks: an SB3 .zip path, or false (null: the task's; walker: the shipped PPO)
+reference: null         # reference policy the plan tracks: a pickle-free export folder (train_sb3's run folder), an SB3 .zip with trust_pickle=true, or false (null: the task's; walker: the shipped PPO)
 reference_weight: null  # R of the tracking term (null: the task's, else 0.1)
+trust_pickle: false     # true lets reference= load SB3's pickled .zip/.pkl, which runs code if crafted: only files you trust
 kernel: null            # "exact" (dense K×K) or "binned" (1-D actions, O(K + bins))
 kernel_bins: null       # grid points of the binned kernel
 compile_timesteps: null  # timesteps per compiled program (compile=true)
