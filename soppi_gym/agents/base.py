@@ -16,10 +16,12 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from soppi_gym.core.planner import Planner
+from soppi_gym.agents.reference import ReferenceTracker
+from soppi_gym.core.planner import Planner, check_plan_state
 from soppi_gym.core.types import Cost, Dynamics, PlanDiagnostics, PlannerConfig, PlanState
 from soppi_gym.costs.callable import as_cost
 from soppi_gym.envs.task import get_planning_task
+from soppi_gym.envs.wrappers import real_array
 from soppi_gym.models.gradients import GRADIENT_SOURCES, resolve_gradient_model
 
 __all__ = ["MPCAgent"]
@@ -54,6 +56,8 @@ class MPCAgent:
             u_ref,t‖²`` and the plan's last action becomes the reference's. None: the task's default
             (the walker envs: the shipped PPO gait; others: none); False: no reference.
         reference_weight: R of the tracking term (None: the task's, else 0.1).
+        trust_pickle: load a reference given as a Stable-Baselines3 .zip path even though SB3 unpickles it
+            (a pickle can run code); only for files you trust.
         config: a complete config object; otherwise one is built from the task's defaults and
             ``hyperparameters``.
         observation_space: needed when ``env`` is None to check observations (default: a state [nx]).
@@ -77,6 +81,7 @@ class MPCAgent:
         nthread: int | None = None,
         reference: Any = None,
         reference_weight: float | None = None,
+        trust_pickle: bool = False,
         config: PlannerConfig | None = None,
         observation_space: spaces.Space | None = None,
         action_space: spaces.Space | None = None,
@@ -96,7 +101,7 @@ class MPCAgent:
         self.cost = cost if cost is not None else task.cost
         self.state_from_observation = task.state_from_observation if task is not None else np.asarray
         self.state_from_env = task.state_from_env if task is not None and model is None else None
-        self.reference = self._make_reference(reference, reference_weight, task)
+        self.reference = self._make_reference(reference, reference_weight, task, trust_pickle)
         if self.reference is not None:
             self.cost = self.reference.wrap_cost(self.cost)
         if gradients is None and task is not None and task.gradients is not None and model is None:
@@ -129,9 +134,7 @@ class MPCAgent:
         self._plan_states: list[PlanState] = []
 
     @staticmethod
-    def _make_reference(reference: Any, weight: float | None, task: Any) -> Any:
-        from soppi_gym.agents.reference import ReferenceTracker
-
+    def _make_reference(reference: Any, weight: float | None, task: Any, trust_pickle: bool = False) -> Any:
         if reference is False or (isinstance(reference, str) and reference.lower() in ("none", "false")):
             return None
         if reference is None:
@@ -143,7 +146,7 @@ class MPCAgent:
         else:
             def observation(x: torch.Tensor) -> torch.Tensor:
                 return x
-        return ReferenceTracker(reference, observation, 0.1 if weight is None else weight)
+        return ReferenceTracker(reference, observation, 0.1 if weight is None else weight, trust_pickle=trust_pickle)
 
     @staticmethod
     def uses_gradients(config: PlannerConfig) -> bool:
@@ -235,10 +238,7 @@ class MPCAgent:
             )
         if isinstance(observation, dict):
             raise ValueError("observation must be an array; dict observations are not supported")
-        try:
-            obs = np.asarray(observation, dtype=np.float64)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"observation must be a numeric array, got {type(observation).__name__}") from error
+        obs = real_array(observation, "observation")  # strings and complex values are refused, not coerced
         shape = self.observation_space.shape if self.observation_space is not None else (self.planner.nx,)
         if obs.shape == tuple(shape):
             batched, obs = False, obs[None]
@@ -254,21 +254,31 @@ class MPCAgent:
 
     def _resolve_plan_states(self, state: Sequence[PlanState] | None, n: int) -> list[PlanState]:
         if state is not None:
-            plans = list(state)
-            if len(plans) != n or not all(isinstance(p, PlanState) for p in plans):
+            if isinstance(state, (PlanState, str, bytes, dict)) or not isinstance(state, Sequence):
                 raise ValueError(
-                    f"state must be the plan states returned by predict ({n} PlanState objects) or None"
+                    f"state must be the tuple of plan states returned by predict ({n} PlanState objects) or None, "
+                    f"got {type(state).__name__}"
                 )
-            return plans
+            if len(state) != n:
+                raise ValueError(
+                    f"state must be the plan states returned by predict ({n} PlanState objects, one per "
+                    f"observation) or None, got {len(state)}"
+                )
+            # a state from elsewhere (another planner, horizon, dtype, or NaN) is refused here, before the reset
+            # and the reference touch it; planner.plan checks again (its own entry point)
+            return [check_plan_state(p, self.planner, f"state[{i}]") for i, p in enumerate(state)]
         if len(self._plan_states) != n:
-            self._plan_states = [self.planner.initial_state(self.config.seed + i) for i in range(n)]
+            seeds = [(self.config.seed + i) % 2**64 for i in range(n)]  # a torch seed has 64 bits
+            self._plan_states = [self.planner.initial_state(seed) for seed in seeds]
         return list(self._plan_states)
 
     @staticmethod
     def _check_episode_start(episode_start: Any, n: int) -> np.ndarray:
         if episode_start is None:
             return np.zeros(n, dtype=bool)
-        starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+        starts = real_array(episode_start, "episode_start").reshape(-1)
         if starts.shape != (n,):
             raise ValueError(f"episode_start must have shape ({n},) like the observation batch, got {starts.shape}")
-        return starts
+        if not np.all((starts == 0) | (starts == 1)):
+            raise ValueError(f"episode_start must hold booleans (or 0/1), got {np.asarray(episode_start)!r}")
+        return starts.astype(bool)

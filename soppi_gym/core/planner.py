@@ -10,6 +10,7 @@ refines the samples there) and nothing else; planners with another step (Stein M
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -20,6 +21,7 @@ from torch import Tensor
 from soppi_gym.core.rollout import rollout_costs, rollout_states, running_cost
 from soppi_gym.core.sampling import clamp_actions, sample_noise, shift_plan
 from soppi_gym.core.types import (
+    SEED_RANGE,
     Cost,
     Dynamics,
     MPPIConfig,
@@ -30,7 +32,7 @@ from soppi_gym.core.types import (
 )
 from soppi_gym.core.weighting import mppi_weights, weighted_update
 
-__all__ = ["Planner", "SamplingPlanner"]
+__all__ = ["Planner", "SamplingPlanner", "check_plan_state", "memory_limit_bytes"]
 
 
 def _per_dim(name: str, value: float | Sequence[float] | None, nu: int, **like) -> Tensor | None:
@@ -42,6 +44,84 @@ def _per_dim(name: str, value: float | Sequence[float] | None, nu: int, **like) 
     if tensor.numel() != nu:
         raise ValueError(f"{name} must be a scalar or have one value per action dim ({nu}), got {value!r}")
     return tensor
+
+
+def memory_limit_bytes(device: torch.device) -> int | None:
+    """The memory a planner's buffers must fit in: the GPU's total memory for a CUDA device, else this
+    machine's physical memory (``os.sysconf``); None where it cannot be read (then nothing is checked)."""
+    if device.type == "cuda":
+        return int(torch.cuda.get_device_properties(device).total_memory)
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return None
+
+
+def _same_device(actual: torch.device, expected: torch.device) -> bool:
+    # "cuda" (the current device) matches any index; an explicit index must match
+    if actual.type != expected.type:
+        return False
+    return actual.index is None or expected.index is None or actual.index == expected.index
+
+
+def check_plan_state(plan_state: object, planner: Planner, name: str = "plan_state") -> PlanState:
+    """Check that ``plan_state`` can continue with ``planner``, and return it.
+
+    A state must be a :class:`~soppi_gym.core.types.PlanState` made by a planner of the same class
+    (``plan_state.planner``; a hand-made state with ``planner=None`` is checked by the rest only), its
+    nominal (and carried tensors) must have the shapes of :meth:`Planner.plan_state_shapes`, the
+    planner's dtype and device and finite values, its generator must be on the planner's device, and
+    ``step`` a non-negative integer. Carried tensors the planner does not know are refused; missing ones
+    take the planner's default. Cost: a few attribute comparisons and one ``torch.isfinite(...).all()``
+    (one host sync) per call.
+
+    Raises:
+        ValueError: naming ``name`` and what was expected.
+    """
+    if not isinstance(plan_state, PlanState):
+        raise ValueError(
+            f"{name} must be a PlanState (from the planner's initial_state or plan, or the agent's predict), "
+            f"got {type(plan_state).__name__}"
+        )
+    kind = type(planner).__name__
+    if plan_state.planner is not None and plan_state.planner != kind:
+        raise ValueError(
+            f"{name} was made by a {plan_state.planner}, this planner is a {kind}: pass the states it returned "
+            "(or None for fresh ones)"
+        )
+    shapes = planner.plan_state_shapes()
+    carried = sorted(set(shapes) - {"nominal"})
+    if not isinstance(plan_state.carry, dict):
+        raise ValueError(f"{name}.carry must be a dict of tensors ({carried}), got {type(plan_state.carry).__name__}")
+    unknown = sorted(set(plan_state.carry) - set(carried), key=str)
+    if unknown:
+        raise ValueError(f"{name}.carry has entries {unknown} that {kind} does not carry (it carries {carried})")
+    tensors = {"nominal": plan_state.nominal, **plan_state.carry}
+    for key, tensor in tensors.items():
+        label = f"{name}.nominal" if key == "nominal" else f"{name}.carry[{key!r}]"
+        if not isinstance(tensor, torch.Tensor):
+            raise ValueError(f"{label} must be a torch.Tensor, got {type(tensor).__name__}")
+        if tuple(tensor.shape) != shapes[key]:
+            raise ValueError(
+                f"{label} has shape {tuple(tensor.shape)}, this {kind} expects {shapes[key]} (a state from a planner "
+                "with another horizon, action size or particle count?)"
+            )
+        if tensor.dtype != planner.dtype or not _same_device(tensor.device, planner.device):
+            raise ValueError(
+                f"{label} is {tensor.dtype} on {tensor.device}, this {kind} plans in {planner.dtype} on "
+                f"{planner.device}"
+            )
+    generator = plan_state.generator
+    if not isinstance(generator, torch.Generator) or not _same_device(generator.device, planner.device):
+        where = generator.device if isinstance(generator, torch.Generator) else type(generator).__name__
+        raise ValueError(f"{name}.generator must be a torch.Generator on {planner.device}, got {where}")
+    step = plan_state.step
+    if not isinstance(step, int) or isinstance(step, bool) or step < 0:
+        raise ValueError(f"{name}.step must be an integer >= 0, got {step!r}")
+    finite = [torch.isfinite(tensor).all() for tensor in tensors.values()]
+    if not bool(finite[0] if len(finite) == 1 else torch.stack(finite).all()):  # one host sync
+        raise ValueError(f"{name} holds NaN or inf actions (nominal or carried tensors); expected finite values")
+    return plan_state
 
 
 class Planner:
@@ -89,18 +169,59 @@ class Planner:
         self.sigma = _per_dim("noise_sigma", config.noise_sigma, self.nu, **like)
         self.action_low = _per_dim("action_low", config.action_low, self.nu, **like)
         self.action_high = _per_dim("action_high", config.action_high, self.nu, **like)
+        self._check_memory()
+
+    # -- memory -------------------------------------------------------------------------------------
+    def buffer_elements(self) -> int:
+        """Hook: the number of tensor elements of the largest buffers one control step holds at once (an
+        estimate from the config and the model's sizes, never an allocation; called by ``Planner.__init__``
+        before a subclass's own setup, so it reads the config only)."""
+        cfg = self.config
+        return cfg.num_samples * cfg.horizon * (self.nx + 2 * self.nu + 1)  # states, noise, samples, step costs
+
+    def buffer_bytes(self) -> int:
+        """The estimated bytes of :meth:`buffer_elements` in the planner's dtype."""
+        return self.buffer_elements() * torch.finfo(self.dtype).bits // 8
+
+    def _check_memory(self) -> None:
+        # fail at construction, with the estimate, instead of an allocator error (or swapping) mid-plan
+        limit = memory_limit_bytes(self.device)
+        needed = self.buffer_bytes()
+        if limit is not None and needed > limit:
+            cfg = self.config
+            raise ValueError(
+                f"num_samples={cfg.num_samples}, horizon={cfg.horizon} (nx={self.nx}, nu={self.nu}, {cfg.dtype}) need "
+                f"an estimated {needed} bytes ({needed / 2**30:.3g} GiB) of planner buffers, more than the "
+                f"{limit} bytes ({limit / 2**30:.3g} GiB) of memory of {self.device}; reduce num_samples or horizon"
+            )
 
     # -- plan state -----------------------------------------------------------------------------
+    def plan_state_shapes(self) -> dict[str, tuple[int, ...]]:
+        """The shapes of a plan state's tensors: ``"nominal"`` [H, nu] and each carried tensor by name."""
+        return {"nominal": (self.config.horizon, self.nu)}
+
+    def _new_state(self, nominal: Tensor, generator: torch.Generator, step: int = 0,
+                   last: PlanDiagnostics | None = None, carry: dict[str, Tensor] | None = None) -> PlanState:
+        # every state a planner makes names the planner class that made it (see check_plan_state)
+        return PlanState(nominal, generator, step, last, carry or {}, planner=type(self).__name__)
+
     def initial_state(self, seed: int | None = None) -> PlanState:
         """A fresh plan: U = 0 (clamped into the bounds) and a generator seeded with ``seed``
         (default: ``config.seed``). :meth:`plan` never mutates a plan state it is given."""
-        generator = torch.Generator(device=self.device)
-        generator.manual_seed(self.config.seed if seed is None else seed)
-        return PlanState(nominal=self._zero_plan(), generator=generator)
+        return self._new_state(self._zero_plan(), self._seeded_generator(seed))
 
     def reset(self, plan_state: PlanState) -> PlanState:
         """Forget the warm start (U = 0) but keep the random generator's stream."""
-        return PlanState(nominal=self._zero_plan(), generator=plan_state.generator)
+        return self._new_state(self._zero_plan(), plan_state.generator)
+
+    def _seeded_generator(self, seed: int | None) -> torch.Generator:
+        seed = self.config.seed if seed is None else seed
+        low, high = SEED_RANGE
+        if not isinstance(seed, int) or isinstance(seed, bool) or not low <= seed <= high:
+            raise ValueError(f"seed must be an integer in [-2**63, 2**64 - 1] (a torch generator seed), got {seed!r}")
+        generator = torch.Generator(device=self.device)
+        generator.manual_seed(seed)
+        return generator
 
     def _zero_plan(self) -> Tensor:
         zeros = torch.zeros((self.config.horizon, self.nu), dtype=self.dtype, device=self.device)
@@ -168,6 +289,7 @@ class SamplingPlanner(Planner):
         Returns:
             ``(action [nu], new plan_state)``; the action lies within the action bounds.
         """
+        check_plan_state(plan_state, self)
         x0 = self._as_state(x0)
         cfg = self.config
         nominal = plan_state.nominal
@@ -190,7 +312,7 @@ class SamplingPlanner(Planner):
             next_nominal = shift_plan(new_plan, fill)
         diagnostics = PlanDiagnostics(samples=samples, noise=noise, costs=costs, weights=weights, plan=new_plan,
                                       extras=self.pop_extras())
-        return action, PlanState(next_nominal, generator, plan_state.step + 1, diagnostics)
+        return action, self._new_state(next_nominal, generator, plan_state.step + 1, diagnostics)
 
     def pop_extras(self) -> dict[str, Tensor]:
         """Hook: planner-specific diagnostics of the step just planned (see :class:`PlanDiagnostics`)."""

@@ -80,6 +80,14 @@ class SOPPIPlanner(SamplingPlanner):
         # and the dynamics step) are one program
         self._functional_gradient = self._refine_compiled is not None and isinstance(gradient, AutogradGradient)
 
+    def buffer_elements(self) -> int:
+        """MPPI's buffers, the moved copy of the samples and, with the exact kernel, its K×K kernel and
+        distances."""
+        cfg = self.config
+        refines = cfg.svgd_steps > 0 and cfg.svgd_step_size > 0
+        kernel = 2 * cfg.num_samples**2 if refines and cfg.kernel == "exact" else 4 * cfg.kernel_bins
+        return super().buffer_elements() + cfg.num_samples * cfg.horizon * self.nu + kernel
+
     def rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
         """Roll out with per-timestep SVGD. Returns ``(states [K, H, nx], moved actions [K, H, nu])``.
 

@@ -42,7 +42,7 @@ from torch import Tensor
 from soppi_gym.core.gradients import sequence_cost_gradient
 from soppi_gym.core.kernels import median_bandwidth, svgd_direction
 from soppi_gym.core.optim import AscentOptimizer
-from soppi_gym.core.planner import Planner
+from soppi_gym.core.planner import Planner, check_plan_state
 from soppi_gym.core.rollout import rollout_costs, rollout_states
 from soppi_gym.core.sampling import clamp_actions, sample_noise
 from soppi_gym.core.types import Cost, Dynamics, PlanDiagnostics, PlanState, SteinMPCConfig
@@ -79,17 +79,28 @@ class SteinMPCPlanner(Planner):
         prior = config.prior_sigma if config.prior_sigma is not None else math.sqrt(sigma2)
         self.prior_sigma = float(prior)
 
+    def buffer_elements(self) -> int:
+        """The N·(K // N) samples' states, noise and samples (score mode) or the N particles' rollouts
+        (autograd mode; its graph keeps a few copies), plus the particles' N×N kernel."""
+        cfg = self.config
+        N, H = cfg.num_particles, cfg.horizon
+        rollouts = N * max(1, cfg.num_samples // N) if cfg.grad_mode == "score" else 4 * N
+        return rollouts * H * (self.nx + 2 * self.nu + 1) + 4 * N * H * self.nu + 2 * N * N
+
     # -- plan state: the particles ----------------------------------------------------------------
+    def plan_state_shapes(self) -> dict[str, tuple[int, ...]]:
+        """The nominal holds the N particles: ``{"nominal": (N, H, nu)}``."""
+        return {"nominal": (self.config.num_particles, self.config.horizon, self.nu)}
+
     def initial_state(self, seed: int | None = None) -> PlanState:
         """Particle 0 at U = 0, the others drawn from N(0, σ_p²) and clamped; generator seeded."""
-        generator = torch.Generator(device=self.device)
-        generator.manual_seed(self.config.seed if seed is None else seed)
-        return PlanState(nominal=self._initial_particles(generator), generator=generator)
+        generator = self._seeded_generator(seed)
+        return self._new_state(self._initial_particles(generator), generator)
 
     def reset(self, plan_state: PlanState) -> PlanState:
         """Fresh particles (drawn with a copy of the state's generator)."""
         generator = self._copy_generator(plan_state.generator)
-        return PlanState(nominal=self._initial_particles(generator), generator=generator)
+        return self._new_state(self._initial_particles(generator), generator)
 
     def _initial_particles(self, generator: torch.Generator) -> Tensor:
         N, H = self.num_particles, self.config.horizon
@@ -102,6 +113,7 @@ class SteinMPCPlanner(Planner):
     # -- one control step -------------------------------------------------------------------------
     def plan(self, x0: Tensor, plan_state: PlanState, fill: Tensor | None = None) -> tuple[Tensor, PlanState]:
         """One control step. Returns ``(action [nu], plan_state)`` with the shifted particles."""
+        check_plan_state(plan_state, self)
         x0 = self._as_state(x0)
         generator = self._copy_generator(plan_state.generator)
         centres = plan_state.nominal  # the prior's mixture centres: the particles the step starts from
@@ -140,7 +152,7 @@ class SteinMPCPlanner(Planner):
             samples=samples, noise=noise, costs=costs, weights=weights.reshape(-1), plan=plan,
             extras={"particles": particles, "particle_weights": particle_weights},
         )
-        return action, PlanState(shifted, generator, plan_state.step + 1, diagnostics)
+        return action, self._new_state(shifted, generator, plan_state.step + 1, diagnostics)
 
     @staticmethod
     def _shift_all(particles: Tensor, fill: Tensor | None) -> Tensor:

@@ -33,7 +33,7 @@ from torch import Tensor
 
 from soppi_gym.core.gradients import sequence_cost_gradient
 from soppi_gym.core.optim import AscentOptimizer
-from soppi_gym.core.planner import Planner
+from soppi_gym.core.planner import Planner, check_plan_state
 from soppi_gym.core.rollout import rollout_costs, rollout_states
 from soppi_gym.core.sampling import clamp_actions, sample_noise, shift_plan
 from soppi_gym.core.types import Cost, Dynamics, PlanDiagnostics, PlanState, SVGMPPIConfig
@@ -69,6 +69,19 @@ class SVGMPPIPlanner(Planner):
         self.iterations = self._by_grad_mode(config.guide_iterations, 10, 100)
         self.optimizer = self._by_grad_mode(config.optimizer, "sgd", "adam")
 
+    def buffer_elements(self) -> int:
+        """The K samples' and the guide's ``guide_samples + 1`` samples' states, noise and samples, and the
+        guide's iterates [L + 1, H, nu]."""
+        cfg = self.config
+        rollouts = cfg.num_samples + (cfg.guide_samples + 1 if cfg.grad_mode == "score" else 4)
+        iterations = self._by_grad_mode(cfg.guide_iterations, 10, 100)
+        return rollouts * cfg.horizon * (self.nx + 2 * self.nu + 1) + (iterations + 2) * cfg.horizon * self.nu
+
+    def plan_state_shapes(self) -> dict[str, tuple[int, ...]]:
+        """The nominal U and the carried guide, both [H, nu]."""
+        shape = (self.config.horizon, self.nu)
+        return {"nominal": shape, "guide": shape}
+
     def initial_state(self, seed: int | None = None) -> PlanState:
         """U = 0 and guide = 0 (clamped into the bounds); generator seeded with ``seed``."""
         state = super().initial_state(seed)
@@ -83,6 +96,7 @@ class SVGMPPIPlanner(Planner):
 
     def plan(self, x0: Tensor, plan_state: PlanState, fill: Tensor | None = None) -> tuple[Tensor, PlanState]:
         """One control step. Returns ``(action [nu], plan_state)``."""
+        check_plan_state(plan_state, self)
         x0 = self._as_state(x0)
         cfg = self.config
         generator = self._copy_generator(plan_state.generator)
@@ -117,8 +131,8 @@ class SVGMPPIPlanner(Planner):
             next_guide = clamp_actions(shift_plan(guide, fill), self.action_low, self.action_high)
         diagnostics = PlanDiagnostics(samples=samples, noise=noise, costs=costs, weights=weights, plan=new_plan,
                                       extras={"guide": guide, "prior_mean": prior_mean, "sampling_sigma": sigma})
-        return action, PlanState(next_nominal, generator, plan_state.step + 1, diagnostics,
-                                 carry={"guide": next_guide})
+        return action, self._new_state(next_nominal, generator, plan_state.step + 1, diagnostics,
+                                       carry={"guide": next_guide})
 
     def _sequence_cost(self, x0: Tensor, sequence: Tensor) -> Tensor:
         seq = sequence[None]

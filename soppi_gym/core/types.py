@@ -20,6 +20,8 @@ GradMode = Literal["score", "autograd"]
 differentiable model needed) or ``"autograd"`` through the dynamics (as the SOPPI paper ran them)."""
 
 __all__ = [
+    "MAX_ITERATIONS",
+    "SEED_RANGE",
     "Cost",
     "Dynamics",
     "GradMode",
@@ -32,8 +34,17 @@ __all__ = [
     "SVGMPPIConfig",
     "SteinMPCConfig",
     "UpdateRule",
+    "check_device",
     "resolve_dtype",
 ]
+
+MAX_ITERATIONS = 10_000
+"""Upper bound of the iteration counts (SOPPI's ``svgd_steps`` per timestep, Stein MPC's ``iterations``,
+SVG-MPPI's ``guide_iterations`` per control step): larger values are rejected as typos rather than left to run
+for hours."""
+
+SEED_RANGE = (-(2**63), 2**64 - 1)
+"""The seeds a torch generator accepts (``manual_seed`` takes a signed or unsigned 64-bit integer)."""
 
 UpdateRule = Literal["noise", "samples"]
 
@@ -135,14 +146,60 @@ def _check_optimizer(value: object) -> None:
         raise ValueError(f"optimizer must be 'sgd', 'adam' or None, got {value!r}")
 
 
+def _is_real(value: object) -> bool:
+    # a real number (Python, NumPy or a 0-d tensor's float would pass float()); never bool, str or complex
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 def _as_float_tuple(name: str, value: float | Sequence[float] | None) -> tuple[float, ...] | None:
     if value is None:
         return None
-    values = (value,) if isinstance(value, numbers.Real) else tuple(value)
+    if isinstance(value, (str, bytes)):  # float("1") would accept a numeric string
+        raise ValueError(f"{name} must be a number or a sequence of numbers, got the string {value!r}")
     try:
-        return tuple(float(v) for v in values)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number or a sequence of numbers, got {value!r}") from None
+        values = (value,) if _is_real(value) else tuple(value)
+    except TypeError:
+        values = None
+    if values is None or not all(_is_real(v) for v in values):
+        raise ValueError(
+            f"{name} must be a real number or a sequence of real numbers (not bool, str or complex), got {value!r}"
+        )
+    return tuple(float(v) for v in values)
+
+
+def check_device(device: object) -> str:
+    """The device string of a planner config: ``"cpu"``, ``"cuda"``, ``"cuda:<index>"`` or ``"mps"`` (a
+    ``torch.device`` too), checked against what this torch build and machine offer.
+
+    Raises:
+        ValueError: for anything else, or a device that is not available here.
+    """
+    accepted = "'cpu', 'cuda', 'cuda:<index>' or 'mps' (a string or torch.device)"
+    if not isinstance(device, (str, torch.device)):
+        raise ValueError(f"device must be {accepted}, got {device!r}")
+    try:
+        resolved = torch.device(device)
+    except (RuntimeError, ValueError):
+        raise ValueError(f"device must be {accepted}, got {device!r}") from None
+    if resolved.type == "cuda":
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if count == 0:
+            raise ValueError(
+                f"device={device!r} needs a CUDA GPU, but torch.cuda.is_available() is False here; use device='cpu'"
+            )
+        if resolved.index is not None and resolved.index >= count:
+            raise ValueError(f"device={device!r}: this machine has {count} CUDA device(s), indices 0..{count - 1}")
+    elif resolved.type == "mps":
+        if not torch.backends.mps.is_available():
+            raise ValueError(f"device={device!r} needs Apple's MPS backend, which is not available; use device='cpu'")
+    elif resolved.type != "cpu":
+        raise ValueError(f"device must be {accepted}, got {device!r}")
+    return str(resolved) if isinstance(device, torch.device) else device
+
+
+def _check_iterations(name: str, value: object, minimum: int) -> None:
+    if not _is_int(value) or not minimum <= value <= MAX_ITERATIONS:
+        raise ValueError(f"{name} must be an integer in [{minimum}, {MAX_ITERATIONS}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -166,11 +223,13 @@ class PlannerConfig:
     action_high: float | tuple[float, ...] | None = None
     """Upper action bound (scalar or per dim). None: unbounded."""
     device: str = "cpu"
-    """Torch device the planner computes on (``"cpu"``, ``"cuda"``, ...)."""
+    """Torch device the planner computes on: ``"cpu"``, ``"cuda"``, ``"cuda:<index>"`` or ``"mps"`` (checked
+    against what this machine offers when the config is built)."""
     dtype: str = "float32"
     """Floating dtype of the planner's tensors: ``"float32"`` (default) or ``"float64"``."""
     seed: int = 0
-    """Seed of the planner's own random generator (the noise ε)."""
+    """Seed of the planner's own random generator (the noise ε): an integer in [−2⁶³, 2⁶⁴ − 1] (a torch
+    generator seed; NumPy integers are stored as ``int``). Env i of a batch uses ``(seed + i) mod 2⁶⁴``."""
 
     def __post_init__(self) -> None:
         _check_positive_int("num_samples", self.num_samples)
@@ -191,8 +250,13 @@ class PlannerConfig:
         ):
             raise ValueError(f"action_low must be <= action_high, got {self.action_low} and {self.action_high}")
         resolve_dtype(self.dtype)
-        if not _is_int(self.seed):
-            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+        object.__setattr__(self, "device", check_device(self.device))
+        low_seed, high_seed = SEED_RANGE
+        if not _is_int(self.seed) or not low_seed <= self.seed <= high_seed:
+            raise ValueError(
+                f"seed must be an integer in [-2**63, 2**64 - 1] (a torch generator seed), got {self.seed!r}"
+            )
+        object.__setattr__(self, "seed", int(self.seed))  # np.int64(3) -> 3 (JSON records, hashing)
 
 
 @dataclass(frozen=True)
@@ -226,7 +290,8 @@ class SOPPIConfig(MPPIConfig):
     """Hyperparameters of SOPPI: MPPI plus per-timestep SVGD on the sampled actions (Algorithm 1)."""
 
     svgd_steps: int = 1
-    """M, the number of SVGD updates of the K actions at each timestep of the rollout."""
+    """M, the number of SVGD updates of the K actions at each timestep of the rollout (0 to
+    :data:`MAX_ITERATIONS`)."""
     svgd_step_size: float = 0.5
     """ε of the SVGD update ``v ← v + ε φ(v)`` (in action units: a step moves actions by ~ε·|φ|)."""
     likelihood_scale: float = 1.0
@@ -255,8 +320,7 @@ class SOPPIConfig(MPPIConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not _is_int(self.svgd_steps) or self.svgd_steps < 0:
-            raise ValueError(f"svgd_steps must be an integer >= 0, got {self.svgd_steps!r}")
+        _check_iterations("svgd_steps", self.svgd_steps, 0)
         _check_number("svgd_step_size", self.svgd_step_size, positive=False)
         _check_number("likelihood_scale", self.likelihood_scale, positive=False)
         if self.bandwidth is not None:
@@ -279,7 +343,8 @@ class SteinMPCConfig(PlannerConfig):
     num_particles: int = 4
     """N, the number of particles (Gaussians over whole control sequences)."""
     iterations: int | None = None
-    """L, SVGD iterations per control step. None: 1 in ``"score"`` mode, 100 in ``"autograd"`` mode."""
+    """L, SVGD iterations per control step (1 to :data:`MAX_ITERATIONS`). None: 1 in ``"score"`` mode, 100 in
+    ``"autograd"`` mode."""
     step_size: float | None = None
     """ε of ``θ ← θ + ε φ`` (or Adam's learning rate). None: ``N σ²`` in ``"score"`` mode (a lone particle
     moves as MPPI's update), 0.05 in ``"autograd"`` mode (the SOPPI paper's learning rate)."""
@@ -303,7 +368,7 @@ class SteinMPCConfig(PlannerConfig):
         super().__post_init__()
         _check_positive_int("num_particles", self.num_particles)
         if self.iterations is not None:
-            _check_positive_int("iterations", self.iterations)
+            _check_iterations("iterations", self.iterations, 1)
         if self.step_size is not None:
             _check_number("step_size", self.step_size, positive=False)
         if self.prior_sigma is not None and not (
@@ -337,7 +402,8 @@ class SVGMPPIConfig(MPPIConfig):
     guide_samples: int = 100
     """Samples around the guide per iteration, to estimate its gradient (``"score"`` mode)."""
     guide_iterations: int | None = None
-    """L, guide updates per control step. None: 10 (``"score"``) or 100 (``"autograd"``)."""
+    """L, guide updates per control step (1 to :data:`MAX_ITERATIONS`). None: 10 (``"score"``) or 100
+    (``"autograd"``)."""
     guide_step_size: float | None = None
     """η of ``g ← g + η s`` (or Adam's learning rate). None: ``σ_g² / 2`` (``"score"``: a damped MPPI step)
     or 0.05 (``"autograd"``)."""
@@ -365,7 +431,7 @@ class SVGMPPIConfig(MPPIConfig):
         super().__post_init__()
         _check_positive_int("guide_samples", self.guide_samples)
         if self.guide_iterations is not None:
-            _check_positive_int("guide_iterations", self.guide_iterations)
+            _check_iterations("guide_iterations", self.guide_iterations, 1)
         if self.guide_step_size is not None:
             _check_number("guide_step_size", self.guide_step_size, positive=False)
         if self.guide_noise_sigma is not None:
@@ -422,6 +488,9 @@ class PlanState:
         step: the number of control steps taken since the last reset.
         last: diagnostics of the last step (None before the first).
         carry: other planner-specific tensors carried across steps (SVG-MPPI: ``"guide"`` [H, nu]).
+        planner: the class name of the planner that made the state (a planner refuses another's state, see
+            :func:`soppi_gym.core.planner.check_plan_state`); None for a state made by hand, which is then
+            checked by its shapes, dtype and device only.
     """
 
     nominal: Tensor
@@ -429,3 +498,4 @@ class PlanState:
     step: int = 0
     last: PlanDiagnostics | None = field(default=None, repr=False)
     carry: dict[str, Tensor] = field(default_factory=dict)
+    planner: str | None = None

@@ -18,6 +18,7 @@ from gymnasium import spaces
 
 from soppi_gym.costs.quadratic import QuadraticCost
 from soppi_gym.envs.task import PlanningTask
+from soppi_gym.envs.wrappers import real_array
 from soppi_gym.models.cartpole import CartPoleDynamics, CartPoleParams
 
 __all__ = ["CARTPOLE_SWINGUP_HYPERPARAMETERS", "CartPoleSwingUpEnv", "cartpole_swingup_cost"]
@@ -104,7 +105,7 @@ class CartPoleSwingUpEnv(gym.Env):
 
     def set_state(self, state: np.ndarray) -> None:
         """Restore a state from :meth:`get_state`."""
-        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        state = real_array(state, "state").reshape(-1)
         if state.shape != (4,) or not np.all(np.isfinite(state)):
             raise ValueError(f"state must be 4 finite numbers [x, x_dot, theta, theta_dot], got {state!r}")
         self.state = state.copy()
@@ -113,7 +114,7 @@ class CartPoleSwingUpEnv(gym.Env):
         """Start at θ = π, x = 0 at rest (or at ``options["state"]``). Returns ``(obs, info)``."""
         super().reset(seed=seed)
         start = (options or {}).get("state", (0.0, 0.0, math.pi, 0.0))
-        state = np.asarray(start, dtype=np.float64).reshape(-1)
+        state = real_array(start, "options['state']").reshape(-1)
         if state.shape != (4,) or not np.all(np.isfinite(state)):
             raise ValueError(f"options['state'] must be 4 finite numbers [x, x_dot, theta, theta_dot], got {start!r}")
         self.state = state
@@ -122,7 +123,7 @@ class CartPoleSwingUpEnv(gym.Env):
 
     def step(self, action):
         """Apply the force (clipped to the bound). Returns ``(obs, reward, terminated, truncated, info)``."""
-        force = np.asarray(action, dtype=np.float64).reshape(-1)
+        force = real_array(action, "action").reshape(-1)
         if force.shape != (1,) or not np.isfinite(force[0]):
             raise ValueError(f"action must be one finite force in newtons, got {action!r}")
         force = np.clip(force, -self.params.force_max, self.params.force_max)

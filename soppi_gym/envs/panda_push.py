@@ -49,6 +49,7 @@ import torch
 from gymnasium import spaces, utils
 
 from soppi_gym.costs.push import push_cost
+from soppi_gym.envs.wrappers import real_array
 
 __all__ = [
     "PANDA_PUSH_HYPERPARAMETERS",
@@ -452,7 +453,7 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Execute one push with the arm (see the module docstring)."""
-        requested = np.asarray(action, dtype=np.float64).reshape(-1)
+        requested = real_array(action, "action").reshape(-1)
         if requested.shape != (3,):
             raise ValueError(f"action must be three numbers (p, φ, ℓ), got shape {np.shape(action)}")
         if not np.all(np.isfinite(requested)):

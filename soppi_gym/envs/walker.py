@@ -21,6 +21,8 @@ from gymnasium import utils
 from gymnasium.envs.mujoco.walker2d_v5 import Walker2dEnv
 from torch import Tensor
 
+from soppi_gym.envs.wrappers import real_array
+
 __all__ = [
     "FlatTerrain",
     "StairsTerrain",
@@ -170,7 +172,17 @@ class Walker2dStairsEnv(Walker2dEnv):
         return bool(min_z < z < max_z and min_angle < angle < max_angle)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Walker2d's step; ``info`` adds ``terrain_height`` under the torso."""
+        """Walker2d's step; ``info`` adds ``terrain_height`` under the torso.
+
+        Raises:
+            ValueError: for an action that is not ``action_space.shape`` finite real numbers (MuJoCo would
+                run a NaN control and return a NaN reward).
+        """
+        requested = real_array(action, "action")
+        if requested.shape != self.action_space.shape or not np.all(np.isfinite(requested)):
+            raise ValueError(
+                f"action must be {self.action_space.shape[0]} finite numbers (the joint torques), got {action!r}"
+            )
         observation, reward, terminated, truncated, info = super().step(action)
         info["terrain_height"] = self.terrain.height_at(float(self.data.qpos[0]))
         return observation, reward, terminated, truncated, info

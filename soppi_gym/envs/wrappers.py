@@ -9,10 +9,17 @@ rollouts from the current state.
 applied forces, ...): a step after a restore equals, bit for bit, the step without the detour. Restoring
 touches the physics only: the env's random generator and the counters of wrappers such as ``TimeLimit``
 stay as they are. Planning never uses the env's ``MjData`` at all (rollouts run on their own).
+
+A :class:`MujocoSimulator` pickles (and deep-copies) the exact simulator state with its env: Gymnasium's
+MuJoCo envs pickle as their constructor arguments (``EzPickle``), so a copied env starts at its model's
+initial state; the simulator restores the saved ``mjSTATE_INTEGRATION`` state (and the env's random
+generator) into the copy, so an agent copied with ``copy.deepcopy`` or ``pickle`` continues exactly as the
+original. :func:`real_array` is the envs' check of actions (and the agents' of observations).
 """
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
@@ -23,9 +30,36 @@ import numpy as np
 from soppi_gym.models.mujoco_rollout import FULLPHYSICS, MujocoRollout, state_size
 
 __all__ = ["CloneableState", "MujocoSimulator", "PlannableEnv", "is_mujoco_env", "make_plannable",
-           "planning_state_reader"]
+           "planning_state_reader", "real_array"]
 
 INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+
+
+def real_array(value: Any, name: str) -> np.ndarray:
+    """``value`` as a float64 array, refusing what NumPy would coerce silently.
+
+    ``np.asarray(["1.0"], dtype=float)`` parses strings and a complex array loses its imaginary part (with a
+    warning only); here bool, integer and float arrays (and object arrays of real numbers) are accepted, and
+    strings, bytes, complex numbers and other objects raise. Finiteness and shape are the caller's checks.
+
+    Raises:
+        ValueError: naming ``name`` and the dtype given.
+    """
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as error:  # ragged nesting
+        message = f"{name} must be a numeric array of real numbers, got {type(value).__name__}: {error}"
+        raise ValueError(message) from None
+    if raw.dtype.kind == "O" and all(
+        isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in raw.reshape(-1)
+    ):
+        raw = raw.astype(np.float64)
+    if raw.dtype.kind not in "biuf":
+        raise ValueError(
+            f"{name} must be a numeric array of real numbers (bool, int or float), got dtype {raw.dtype} "
+            f"({type(value).__name__})"
+        )
+    return raw.astype(np.float64, copy=False)
 
 
 @runtime_checkable
@@ -104,6 +138,25 @@ class MujocoSimulator:
     def data(self) -> mujoco.MjData:
         """The env's current ``MjData`` (looked up each time: ``reset`` may replace it)."""
         return self.env.data
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The attributes plus the simulator's exact state and the env's random generator: the env itself
+        pickles as its constructor arguments, which rebuild it at its initial state."""
+        state = self.__dict__.copy()
+        state["_saved_state"] = self.get_state()
+        state["_saved_np_random"] = getattr(self.env, "_np_random", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore the attributes, then the saved simulator state (and random generator) into the env."""
+        saved = state.pop("_saved_state", None)
+        np_random = state.pop("_saved_np_random", None)
+        self.__dict__.update(state)
+        self.model = self.env.model  # the rebuilt env's model (an equal copy was pickled with this object)
+        if saved is not None:
+            self.set_state(saved)
+        if np_random is not None:
+            self.env._np_random = np_random
 
     @property
     def dt(self) -> float:

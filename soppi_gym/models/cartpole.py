@@ -52,11 +52,13 @@ class CartPoleParams:
     def __post_init__(self) -> None:
         for name in ("cart_mass", "pole_mass", "pole_half_length", "gravity", "dt", "force_max"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+                    and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         for name in ("cart_friction", "pole_friction"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+                    and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if self.integrator not in ("euler", "semi_implicit_euler"):
             raise ValueError(f"integrator must be 'euler' or 'semi_implicit_euler', got {self.integrator!r}")

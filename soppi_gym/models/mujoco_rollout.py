@@ -13,8 +13,8 @@ cold: ~1e-13 from the env's own trajectory, far below any planning tolerance.
 
 from __future__ import annotations
 
-import contextlib
 import os
+import sys
 from typing import Any
 
 import mujoco
@@ -90,9 +90,17 @@ class MujocoRollout:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def __del__(self) -> None:
-        with contextlib.suppress(Exception):  # at interpreter shutdown mujoco may be gone already
-            self.close()
+    def __del__(self, _finalizing: Any = sys.is_finalizing) -> None:
+        # silent in every case: a half-built object has no pool; at interpreter exit module globals may
+        # already be None and mujoco torn down (so nothing here looks up a global, and the OS ends the
+        # threads); a failing close is never worth a message from a destructor
+        pool = self.__dict__.get("_pool")
+        if pool is None or _finalizing():
+            return
+        try:
+            pool.close()
+        except Exception:  # (not contextlib.suppress: that is a global lookup, see above)
+            return
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
