@@ -572,6 +572,9 @@ class SB3Agent:
             policy, data = load_safe_policy(path, device)
             folder = path if path.is_dir() else path.parent
             model, algorithm = policy, data.get("algorithm")
+            if algo is not None and algorithm is not None and algo.lower() != algorithm:
+                raise ValueError(f"algo={algo!r} does not match the export {str(path)!r}, which holds a {algorithm} "
+                                 "policy (leave algo null for an export)")
             if stats_path is None and (folder / STATISTICS_FILE).is_file():
                 stats_path = folder / STATISTICS_FILE
         elif not path.exists():
