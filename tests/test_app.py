@@ -76,7 +76,7 @@ def test_agent_configs_list_every_hyperparameter():
     for name, agent_class in AGENTS.items():
         keys = set(yaml.safe_load((CONFIGS / "agent" / f"{name}.yaml").read_text()))
         fields = {f.name for f in dataclasses.fields(agent_class.config_class)}
-        agent_keys = {"nthread", "reference", "reference_weight"} | (
+        agent_keys = {"nthread", "reference", "reference_weight", "trust_pickle"} | (
             {"gradients", "gradient_weights"} if name != "mppi" else set())
         assert keys == fields | {"name", "label"} | agent_keys, name
 
@@ -104,7 +104,7 @@ def test_unknown_names_and_keys_give_clear_errors():
         build_agent({"name": "nope"}, env)
     with pytest.raises(ValueError, match=r"unknown hyperparameter\(s\) \['svgd_steps'\] for agent mppi"):
         build_agent({"name": "mppi", "svgd_steps": 3}, env)
-    with pytest.raises(ValueError, match=r"agent\.path must name a saved SB3 model"):
+    with pytest.raises(ValueError, match=r"does not exist \(agent\.path must name a pickle-free export folder"):
         build_agent({"name": "sb3", "path": "missing.zip"}, env)
 
 
@@ -180,17 +180,19 @@ def test_sb3_model_trains_and_runs_through_the_same_runner(tmp_path):
     model_dir = tmp_path / "logs" / "train_sb3" / "ppo" / "cartpole_swingup_0"
     summary = json.loads((model_dir / "train_result.json").read_text())
     assert summary["eval_mean_length"] == 25 and (model_dir / "model_vecnormalize.pkl").exists()
-    run = _cli(["agent=sb3", f"agent.path={model_dir / 'model.zip'}", "episode_steps=10", "progress=false"], tmp_path)
-    assert run.returncode == 0, run.stderr[-3000:]
+    run = _cli(["agent=sb3", f"agent.path={model_dir}", "episode_steps=10", "progress=false"], tmp_path)
+    assert run.returncode == 0, run.stderr[-3000:]  # the run folder's pickle-free export
     record = load_result(tmp_path / "logs" / "sb3" / "cartpole_swingup_0" / "result.json")
     assert record["label"] == "SB3 PPO" and len(record["series"]["action"]) == 10
 
     from soppi_gym.agents.sb3 import SB3Agent
 
-    agent = SB3Agent.load(model_dir / "model.zip")
+    agent = SB3Agent.load(model_dir / "model.zip", trust_pickle=True)
+    exported = SB3Agent.load(model_dir)
     observation = np.array([0.1, -0.2, 3.0, 0.5])
     expected, _ = agent.model.predict(agent.normalize(observation), deterministic=True)
     np.testing.assert_array_equal(agent.predict(observation)[0], expected)
+    np.testing.assert_array_equal(exported.predict(observation)[0], expected)
     assert not np.allclose(agent.normalize(observation), observation)  # the statistics are applied
 
 

@@ -321,7 +321,8 @@ def test_render_strip_of_a_recorded_run(tmp_path):
         env.step(np.zeros(6))
         states.append(_state(env))
     record = {"status": "complete", "label": "zeros", "seed": 0, "dt": 0.008, "metrics": {},
-              "config": {"env": {"name": "walker2d_stairs", "id": "soppi_gym/Walker2dStairs-v0", "kwargs": None}},
+              "config": {"agent": {"name": "mppi"},
+                         "env": {"name": "walker2d_stairs", "id": "soppi_gym/Walker2dStairs-v0", "kwargs": None}},
               "series": {"state": np.array(states[1:]).tolist()}}
     write_json_atomic(tmp_path / "result.json", record)
     path = render_main([str(tmp_path / "result.json"), "--frames", "3"])

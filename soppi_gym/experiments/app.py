@@ -163,7 +163,7 @@ def agent_label(agent_config: Mapping[str, Any], agent: Any) -> str:
         return str(agent_config["label"])
     name = agent_config["name"]
     if name == "sb3":
-        return f"SB3 {type(agent.model).__name__}"
+        return f"SB3 {getattr(agent, 'algorithm', None) or type(agent.model).__name__}"
     config = agent.config
     parts = [f"H={config.horizon}", f"K={config.num_samples}"]
     if hasattr(config, "update"):

@@ -352,7 +352,8 @@ def _provenance(runs: Sequence[dict[str, Any]]) -> str:
     counts: dict[str, int] = defaultdict(int)
     for run in runs:
         code = run.get("code") or {}
-        counts[f"soppi_gym {code.get('soppi_gym', '?')}" + (f" (git {code['git']})" if code.get("git") else "")] += 1
+        commit = f" (git {code['git']})" if code.get("git") else ""
+        counts[f"soppi_gym {code.get('soppi_gym', 'unknown version')}{commit}"] += 1
     return "; ".join(f"{name}: {n} run{'s' if n != 1 else ''}" for name, n in sorted(counts.items()))
 
 
