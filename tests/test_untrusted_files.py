@@ -24,6 +24,7 @@ import torch
 from hydra import compose, initialize_config_module
 from stable_baselines3 import A2C, DDPG, DQN, PPO, SAC, TD3
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import VecNormalize
 from torch import nn
 
@@ -95,7 +96,7 @@ def test_a_crafted_sb3_zip_is_refused_and_runs_no_code(files, marker):
         SB3Agent.load(files["crafted"])
     assert not marker.exists()
     # the algorithm is read from the zip's JSON without decoding its pickled entries
-    assert sb3._algorithm_from_zip(files["crafted"]) == "ppo" and not marker.exists()
+    assert sb3.algorithm_from_zip(files["crafted"]) == "ppo" and not marker.exists()
     # the file is live: trusting it runs its code (which is why trust is needed)
     with contextlib.suppress(Exception):
         SB3Agent.load(files["crafted"], trust_pickle=True)
@@ -158,7 +159,7 @@ def test_train_dynamics_collects_with_an_exported_policy(tmp_path):
 def test_export_predicts_exactly_like_sb3_with_its_statistics(files):
     trusted = SB3Agent.load(files["legit"], trust_pickle=True)
     exported = SB3Agent.load(files["export"])
-    assert isinstance(exported.model, sb3.ActorCriticPolicy) and exported.algorithm == "PPO"
+    assert isinstance(exported.model, ActorCriticPolicy) and exported.algorithm == "PPO"
     np.testing.assert_array_equal(exported.obs_rms.mean, files["venv"].obs_rms.mean)
     np.testing.assert_array_equal(exported.obs_rms.var, files["venv"].obs_rms.var)
     observations = np.random.default_rng(0).normal(size=(256, 3)) * 3
