@@ -185,7 +185,9 @@ class MPCAgent:
 
         Args:
             observation: one observation (shape of the observation space) or a batch ``(n_envs, *shape)``.
-            state: the plan states returned by the previous call (None: the agent's own).
+            state: the plan states returned by the previous call (None: the agent's own). A state passed in
+                is checked (:func:`~soppi_gym.core.planner.check_plan_state`): made by this agent's planner
+                class, with its shapes, dtype and device, and finite.
             episode_start: ``(n_envs,)`` booleans; True resets that env's plan (warm start).
             deterministic: accepted for SB3 compatibility; planning is always the same for the same
                 seed, and its sampling noise comes from the planner's own seeded generator.
@@ -193,6 +195,11 @@ class MPCAgent:
         Returns:
             ``(actions, plan_states)``: actions of shape ``action_space.shape`` (or ``(n_envs, nu)``),
             float32, clipped to the action space.
+
+        Raises:
+            ValueError: naming ``observation`` (not real numbers: strings and complex values are refused, not
+                coerced; NaN/inf; a wrong shape), ``state`` or ``episode_start`` (not booleans or 0/1, or a
+                wrong length).
         """
         batch, batched = self._check_observation(observation)
         n = batch.shape[0]
@@ -221,7 +228,7 @@ class MPCAgent:
         return actions, tuple(plans)
 
     def reset(self) -> None:
-        """Forget every plan (the next ``predict`` starts fresh plans seeded with ``config.seed + i``)."""
+        """Forget every plan (the next ``predict`` starts fresh plans seeded with ``(config.seed + i) mod 2⁶⁴``)."""
         self._plan_states = []
 
     @property

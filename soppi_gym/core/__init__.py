@@ -3,7 +3,7 @@
 from soppi_gym.core.gradients import AutogradGradient
 from soppi_gym.core.kernels import median_bandwidth, pairwise_sq_distances, rbf_kernel, svgd_direction
 from soppi_gym.core.mppi import MPPIPlanner
-from soppi_gym.core.planner import Planner, SamplingPlanner
+from soppi_gym.core.planner import Planner, SamplingPlanner, check_plan_state
 from soppi_gym.core.rollout import rollout_costs, rollout_states
 from soppi_gym.core.sampling import clamp_actions, sample_noise, shift_plan
 from soppi_gym.core.soppi import SOPPIPlanner
@@ -43,6 +43,7 @@ __all__ = [
     "SteinMPCConfig",
     "SteinMPCPlanner",
     "UpdateRule",
+    "check_plan_state",
     "clamp_actions",
     "median_bandwidth",
     "mppi_weights",
