@@ -1,19 +1,11 @@
 """A saved Stable-Baselines3 policy as an agent with the same ``predict`` as the planners, including its
 ``VecNormalize`` observation statistics, so SB3 policies and planners run through one runner.
 
-Two file formats load:
-
-- **The pickle-free export** (what this package ships and what ``train_sb3`` / ``train_reference`` write into
-  their run folder): a folder holding ``policy.json`` (algorithm, SB3 policy class, observation and action
-  spaces, the policy's constructor arguments as plain JSON), ``policy.pt`` (the policy's ``state_dict``, read
-  with ``torch.load(weights_only=True)``) and optionally ``vecnormalize.npz`` (the observation statistics,
-  read with ``np.load(allow_pickle=False)``). Loading it runs no code from the files: the policy class and
-  activation come from allow-lists (:data:`POLICY_CLASSES`, :data:`ACTIVATIONS`), the declared layer sizes
-  are checked against the tensors before the policy is built, and non-finite weights are refused.
-- **SB3's own files** (``model.zip`` from ``model.save``, ``*_vecnormalize.pkl`` from ``VecNormalize.save``).
-  SB3 unpickles parts of both while loading, so a crafted file runs code: they load only with
-  ``trust_pickle=True``. :func:`convert_sb3_model` (``python -m soppi_gym.convert_sb3 model.zip OUT``)
-  turns a trusted SB3 file into the pickle-free export once.
+:meth:`SB3Agent.load` reads the pickle-free export (a folder with ``policy.json``; see
+:mod:`soppi_gym.agents.sb3_files`), and SB3's own pickled ``model.zip`` / ``*_vecnormalize.pkl`` only with
+``trust_pickle=True``, since a crafted pickle runs code. :func:`convert_sb3_model`
+(``python -m soppi_gym.convert_sb3 model.zip OUT``) turns a trusted SB3 file into the export once. The names
+of :mod:`soppi_gym.agents.sb3_files` are re-exported here.
 """
 
 from __future__ import annotations
