@@ -12,7 +12,8 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
-from soppi_gym.agents.sb3 import POLICY_FILE, SB3_ALGORITHMS, STATISTICS_FILE, WEIGHTS_FILE, convert_sb3_model
+from soppi_gym.agents.sb3 import convert_sb3_model
+from soppi_gym.agents.sb3_files import POLICY_FILE, SB3_ALGORITHMS, STATISTICS_FILE, WEIGHTS_FILE
 
 __all__ = ["main"]
 

@@ -22,7 +22,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from soppi_gym.agents.reference import REFERENCE_DIR
-from soppi_gym.agents.sb3 import POLICY_FILE, STATISTICS_FILE, WEIGHTS_FILE, is_safe_export, load_safe_policy
+from soppi_gym.agents.sb3_files import POLICY_FILE, STATISTICS_FILE, WEIGHTS_FILE, is_safe_export, load_safe_policy
 from soppi_gym.train_sb3 import train
 
 __all__ = ["INSTALLED_FILES", "install_reference", "main"]

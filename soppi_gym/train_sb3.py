@@ -27,7 +27,8 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 import soppi_gym  # noqa: F401  (registers the envs)
-from soppi_gym.agents.sb3 import SB3Agent, algorithm_class, export_safe, vecnormalize_path
+from soppi_gym.agents.sb3 import SB3Agent
+from soppi_gym.agents.sb3_files import algorithm_class, export_safe, vecnormalize_path
 from soppi_gym.experiments.results import write_json_atomic
 from soppi_gym.experiments.runner import run_episode
 

@@ -30,9 +30,11 @@ from torch import nn
 
 import soppi_gym  # noqa: F401  (registers the envs)
 import soppi_gym.agents.sb3 as sb3
+import soppi_gym.agents.sb3_files as sb3_files
 from soppi_gym import MPPIAgent
 from soppi_gym.agents.reference import REFERENCE_DIR, ReferenceTracker, as_reference_policy, default_reference_path
-from soppi_gym.agents.sb3 import SB3Agent, vecnormalize_path
+from soppi_gym.agents.sb3 import SB3Agent
+from soppi_gym.agents.sb3_files import vecnormalize_path
 from soppi_gym.experiments.app import build_agent
 from soppi_gym.models.learned import RecurrentDynamicsModel, WeightsError
 from soppi_gym.train_dynamics import train as train_dynamics
@@ -78,7 +80,7 @@ def files(tmp_path_factory):
             target.writestr(item, content)
     crafted_pkl = folder / "crafted_vecnormalize.pkl"
     crafted_pkl.write_bytes(pickle.dumps(WriteMarker(marker)))
-    export = sb3.export_safe(model, folder / "export", venv)
+    export = sb3_files.export_safe(model, folder / "export", venv)
     return {"model": model, "venv": venv, "legit": legit, "crafted": crafted, "crafted_pkl": crafted_pkl,
             "marker": marker, "export": export}
 
@@ -96,7 +98,7 @@ def test_a_crafted_sb3_zip_is_refused_and_runs_no_code(files, marker):
         SB3Agent.load(files["crafted"])
     assert not marker.exists()
     # the algorithm is read from the zip's JSON without decoding its pickled entries
-    assert sb3.algorithm_from_zip(files["crafted"]) == "ppo" and not marker.exists()
+    assert sb3_files.algorithm_from_zip(files["crafted"]) == "ppo" and not marker.exists()
     # the file is live: trusting it runs its code (which is why trust is needed)
     with contextlib.suppress(Exception):
         SB3Agent.load(files["crafted"], trust_pickle=True)
@@ -147,7 +149,7 @@ def test_train_dynamics_refuses_a_pickled_policy_before_collecting(files, marker
 def test_train_dynamics_collects_with_an_exported_policy(tmp_path):
     model = PPO("MlpPolicy", "InvertedPendulum-v5", n_steps=32, batch_size=32, seed=0, device="cpu",
                 policy_kwargs={"net_arch": [8]})
-    export = sb3.export_safe(model, tmp_path / "policy")
+    export = sb3_files.export_safe(model, tmp_path / "policy")
     with initialize_config_module(config_module="soppi_gym.hydra_configs", version_base="1.3"):
         cfg = compose("train_dynamics", overrides=["env=inverted_pendulum", f"policy={export}", "num_steps=60",
                                                    "epochs=1", "hidden_size=8", "history=2", "progress=false"])
@@ -182,7 +184,7 @@ def test_export_predicts_exactly_like_sb3_with_its_statistics(files):
 def test_every_algorithm_round_trips_through_the_export(algorithm, env_id, kwargs, tmp_path):
     kwargs = {"policy_kwargs": {"net_arch": [12, 8]}, **kwargs}
     model = algorithm("MlpPolicy", env_id, seed=0, device="cpu", **kwargs)
-    agent = SB3Agent.load(sb3.export_safe(model, tmp_path))
+    agent = SB3Agent.load(sb3_files.export_safe(model, tmp_path))
     assert agent.algorithm == algorithm.__name__ and agent.obs_rms is None
     env = gym.make(env_id)
     observations = np.stack([env.observation_space.sample() for _ in range(64)])
@@ -193,9 +195,9 @@ def test_export_refuses_what_it_cannot_rebuild_safely(tmp_path):
     model = PPO("MlpPolicy", "Pendulum-v1", n_steps=32, batch_size=32, device="cpu",
                 policy_kwargs={"activation_fn": nn.Hardswish})
     with pytest.raises(ValueError, match="activation_fn must be one of"):
-        sb3.export_safe(model, tmp_path)
+        sb3_files.export_safe(model, tmp_path)
     with pytest.raises(ValueError, match="algo must be one of"):
-        sb3.export_safe(PPO("MlpPolicy", "Pendulum-v1", n_steps=32, batch_size=32, device="cpu"), tmp_path,
+        sb3_files.export_safe(PPO("MlpPolicy", "Pendulum-v1", n_steps=32, batch_size=32, device="cpu"), tmp_path,
                         algo="os.system")
 
 
@@ -238,7 +240,7 @@ def test_a_tampered_export_is_refused_naming_the_file_and_field(files, tmp_path)
 # -- the shipped reference ----------------------------------------------------------------------------------------
 def test_the_shipped_reference_is_a_pickle_free_export():
     path = default_reference_path("walker2d")
-    assert sb3.is_safe_export(path) and path == REFERENCE_DIR / "walker2d"
+    assert sb3_files.is_safe_export(path) and path == REFERENCE_DIR / "walker2d"
     assert not list(path.glob("*.zip")) and not list(path.glob("*.pkl"))
     agent = SB3Agent.load(path)
     assert agent.algorithm == "PPO" and agent.obs_rms is not None
@@ -272,7 +274,7 @@ def test_the_shipped_export_acts_exactly_like_the_sb3_files_it_was_converted_fro
 _LOAD_UNDER_A_MEMORY_LIMIT = """
 import json, resource, sys
 import torch
-from soppi_gym.agents.sb3 import load_safe_policy
+from soppi_gym.agents.sb3_files import load_safe_policy
 from soppi_gym.models.learned import RecurrentDynamicsModel
 size = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmSize")) * 1024
 limit = size + (512 << 20)  # the interpreter and torch as loaded, plus 512 MiB
@@ -351,7 +353,7 @@ def test_train_reference_writes_to_the_run_folder_and_leaves_the_package_alone(t
     assert run.returncode == 0, run.stderr[-3000:]
     assert _snapshot(REFERENCE_DIR) == before and not (REFERENCE_DIR / "inverted_pendulum").exists()
     run_dir = tmp_path / "logs" / "train_reference" / "inverted_pendulum_0"
-    assert sb3.is_safe_export(run_dir) and (run_dir / "vecnormalize.npz").is_file()
+    assert sb3_files.is_safe_export(run_dir) and (run_dir / "vecnormalize.npz").is_file()
     assert "package's shipped reference is unchanged (install=true replaces it)" in run.stdout
     # installing (what install=true does, here into a scratch folder) copies the export, never a pickle
     target = install_reference(run_dir, "pendulum", tmp_path / "pkg")

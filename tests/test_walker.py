@@ -26,7 +26,8 @@ from soppi_gym.agents.reference import (
     SB3Reference,
     as_reference_policy,
 )
-from soppi_gym.agents.sb3 import SB3Agent, export_safe, vecnormalize_path
+from soppi_gym.agents.sb3 import SB3Agent
+from soppi_gym.agents.sb3_files import export_safe, vecnormalize_path
 from soppi_gym.costs.walker import WalkerCost
 from soppi_gym.envs.mujoco_tasks import SHIPPED_WALKER_DYNAMICS
 from soppi_gym.envs.walker import StairsTerrain, Walker2dStairsEnv, walker_feet_x, walker_observation

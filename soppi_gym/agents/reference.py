@@ -23,7 +23,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from soppi_gym.agents.sb3 import POLICY_FILE, SB3Agent, is_safe_export
+from soppi_gym.agents.sb3 import SB3Agent
+from soppi_gym.agents.sb3_files import POLICY_FILE, is_safe_export
 from soppi_gym.core.types import Cost, Dynamics, PlanState
 
 __all__ = [

@@ -4,8 +4,7 @@
 :meth:`SB3Agent.load` reads the pickle-free export (a folder with ``policy.json``; see
 :mod:`soppi_gym.agents.sb3_files`), and SB3's own pickled ``model.zip`` / ``*_vecnormalize.pkl`` only with
 ``trust_pickle=True``, since a crafted pickle runs code. :func:`convert_sb3_model`
-(``python -m soppi_gym.convert_sb3 model.zip OUT``) turns a trusted SB3 file into the export once. The names
-of :mod:`soppi_gym.agents.sb3_files` are re-exported here.
+(``python -m soppi_gym.convert_sb3 model.zip OUT``) turns a trusted SB3 file into the export once.
 """
 
 from __future__ import annotations
@@ -18,14 +17,8 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from soppi_gym.agents.sb3_files import (
-    ACTIVATIONS,
-    POLICY_CLASSES,
     POLICY_FILE,
-    SAFE_FORMAT,
-    SB3_ALGORITHMS,
     STATISTICS_FILE,
-    WEIGHTS_FILE,
-    UntrustedFileError,
     algorithm_class,
     algorithm_from_zip,
     export_safe,
@@ -37,27 +30,7 @@ from soppi_gym.agents.sb3_files import (
     vecnormalize_path,
 )
 
-__all__ = [
-    "ACTIVATIONS",
-    "POLICY_CLASSES",
-    "POLICY_FILE",
-    "SAFE_FORMAT",
-    "SB3_ALGORITHMS",
-    "STATISTICS_FILE",
-    "WEIGHTS_FILE",
-    "SB3Agent",
-    "UntrustedFileError",
-    "algorithm_class",
-    "algorithm_from_zip",
-    "convert_sb3_model",
-    "export_safe",
-    "is_safe_export",
-    "load_pickled_statistics",
-    "load_safe_policy",
-    "load_statistics",
-    "untrusted_file_error",
-    "vecnormalize_path",
-]
+__all__ = ["SB3Agent", "convert_sb3_model"]
 
 
 def convert_sb3_model(path: str | Path, out: str | Path, vecnormalize: str | Path | None = None,
