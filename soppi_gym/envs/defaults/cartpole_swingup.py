@@ -1,0 +1,26 @@
+"""Tuned planner values of the cart-pole swing-up (``soppi_gym/CartPoleSwingUp-v0``).
+
+The same K, H, σ and λ for every planner (equal cost and tuning budget); the planners' own step sizes keep
+their config defaults (SOPPI's ε = 0.5, the gradient baselines' autograd learning rate 0.05, as the paper).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from soppi_gym.envs.defaults.common import only_fields
+
+__all__ = ["EVERY_PLANNER", "hyperparameters"]
+
+EVERY_PLANNER: dict[str, Any] = {"num_samples": 500, "horizon": 80, "noise_sigma": 3.0, "temperature": 10.0}
+"""K = 500 and H = 80 (1.6 s): the paper's Table I (K ∈ {500, 1000}; ``agent.num_samples=1000`` for its
+second column, ``results/paper_cartpole/report.md``). σ = 3 N and λ = 10: MPPI's setting from the
+independent prototype (every one of 8 tried settings swung up, the pole settles by ~1.7 s; MSE(θ) 1.40 at
+K = 500, ``results/cartpole_foundation/report.md``), kept for every planner."""
+
+
+def hyperparameters(config_class: type, given: Mapping[str, Any]) -> dict[str, Any]:
+    """The cart-pole's tuned values for a config of ``config_class`` (the user's keywords ``given`` override
+    them; none of the values depends on them)."""
+    return only_fields(config_class, EVERY_PLANNER)
