@@ -5,8 +5,9 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+MKDOCS := NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs
 
-.PHONY: demo test lint bench bench-quick bench-rollout walker-assets push-assets clean
+.PHONY: demo test docs lint bench bench-quick bench-rollout walker-assets push-assets clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -22,7 +23,13 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(MKDOCS) build --strict -d build/site
 	OMP_NUM_THREADS=1 $(PY) -m pytest -q -n 2
+
+# the docs site (mkdocs.yml, docs/): --strict fails on a broken link, a missing page or an unreadable docstring.
+# (No --quiet: it hides the warnings that --strict counts, and the build passes.) Preview: .venv/bin/mkdocs serve
+docs: $(STAMP)
+	$(MKDOCS) build --strict -d site
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
@@ -53,4 +60,4 @@ push-assets: $(STAMP)
 	cp logs/train_dynamics/panda_push_shipped/train_result.json soppi_gym/assets/dynamics/panda_push_train_result.json
 
 clean:
-	rm -rf $(VENV) outputs
+	rm -rf $(VENV) outputs site build/site

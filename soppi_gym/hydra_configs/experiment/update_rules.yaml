@@ -1,5 +1,5 @@
 # @package _global_
-# The update-rule confound (../FACTS): MPPI and SOPPI with both readings of the update, u* = U + Σ w ε
+# The update-rule confound (results/update_rules/README.md): MPPI and SOPPI with both readings of the update, u* = U + Σ w ε
 # ("noise", Algorithm 1's) and u* = Σ w v ("samples", the average of the clamped/moved samples).
 name: update_rules
 episode_steps: 400
