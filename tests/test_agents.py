@@ -91,7 +91,7 @@ def test_soppi_through_a_vanishing_svgd_step_reproduces_mppi(env, small, update)
     mppi = MPPIAgent(env, seed=2, update=update, **small)
     soppi = SOPPIAgent(env, seed=2, update=update, svgd_step_size=1.0, likelihood_scale=0.0, bandwidth=1e30,
                        **small)
-    assert soppi.planner._refines
+    assert soppi.planner.uses_gradients
     obs = env.reset()[0]
     for _ in range(3):
         action_m, _ = mppi.predict(obs)

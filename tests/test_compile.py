@@ -54,7 +54,7 @@ def test_compiled_soppi_equals_eager_with_noise_and_reports_its_compile_time(ker
     seconds = plans[True][2].compile_seconds
     assert list(seconds) == [(32, 5, 1)] and seconds[(32, 5, 1)] > 0
     assert plans[False][2].compile_seconds == {}
-    assert plans[True][2]._functional_gradient  # the default autograd source: torch.func.grad, one graph
+    assert plans[True][2].compiled.functional_gradient  # the default autograd source: torch.func.grad, one graph
 
 
 def test_functional_autograd_gradient_equals_autograd_grad():
@@ -86,5 +86,5 @@ def test_compiled_soppi_on_a_mujoco_env_falls_back_to_autograd_grad_and_equals_e
     keywords = {"num_samples": 8, "horizon": 3, "nthread": 1, "seed": 0}
     compiled, eager = SOPPIAgent(env, compile=True, **keywords), SOPPIAgent(env, **keywords)
     np.testing.assert_allclose(compiled.predict(observation)[0], eager.predict(observation)[0], atol=1e-5)
-    assert not compiled.planner._functional_gradient  # finite differences through MuJoCo: autograd.grad
+    assert not compiled.planner.compiled.functional_gradient  # finite differences through MuJoCo: autograd.grad
     env.close()

@@ -79,7 +79,7 @@ def test_soppi_at_k_16384_runs_without_a_dense_kernel():
     planner = SOPPIPlanner(SOPPIConfig(num_samples=16384, horizon=5, kernel="binned", action_low=-10.0,
                                        action_high=10.0), CartPoleDynamics(), cartpole_swingup_cost())
     action, _ = planner.plan(torch.tensor([0.0, 0.0, 3.0, 0.0]), planner.initial_state())
-    assert torch.isfinite(action).all() and planner._workspace is None  # no K×K buffer (1 GB at K=16384)
+    assert torch.isfinite(action).all() and planner.kernel_workspace(16384) is None  # no K×K buffer (1 GB)
 
 
 def test_binned_kernel_needs_one_action_dim():

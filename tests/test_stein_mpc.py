@@ -62,8 +62,11 @@ def test_particles_cover_both_wells_while_an_mppi_nominal_ends_in_one():
     mppi = MPPIPlanner(MPPIConfig(num_samples=512, horizon=1, noise_sigma=0.3, temperature=0.5,
                                   action_low=-3.0, action_high=3.0, seed=0), Identity(), DoubleWell())
     mppi_state, action = mppi.initial_state(), None
-    for _ in range(60):  # iterate MPPI's update on the same state: the nominal carries over via fill
-        action, mppi_state = mppi.plan(torch.zeros(1), mppi_state, fill=action)
+    for _ in range(60):  # iterate MPPI's update on the same state: the nominal carries over as the last action
+        previous = action
+        action, mppi_state = mppi.plan(torch.zeros(1), mppi_state)
+        if previous is not None:
+            mppi_state = mppi.set_last_action(mppi_state, previous)
     assert abs(abs(action.item()) - 1) < 0.2  # in one well
 
 

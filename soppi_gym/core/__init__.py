@@ -2,30 +2,28 @@
 
 from soppi_gym.core.gradients import AutogradGradient
 from soppi_gym.core.kernels import median_bandwidth, pairwise_sq_distances, rbf_kernel, svgd_direction
-from soppi_gym.core.mppi import MPPIPlanner
-from soppi_gym.core.planner import Planner, SamplingPlanner, check_plan_state
+from soppi_gym.core.mppi import MPPIConfig, MPPIPlanner
+from soppi_gym.core.planner import Planner, check_plan_state
 from soppi_gym.core.rollout import rollout_costs, rollout_states
-from soppi_gym.core.sampling import clamp_actions, sample_noise, shift_plan
-from soppi_gym.core.soppi import SOPPIPlanner
-from soppi_gym.core.stein_mpc import SteinMPCPlanner
-from soppi_gym.core.svg_mppi import SVGMPPIPlanner
+from soppi_gym.core.sampling import clamp_actions, clamp_or_keep, sample_noise, shift_plan
+from soppi_gym.core.soppi import SOPPIConfig, SOPPIPlanner
+from soppi_gym.core.stein_mpc import SteinMPCConfig, SteinMPCPlanner
+from soppi_gym.core.svg_mppi import SVGMPPIConfig, SVGMPPIPlanner
 from soppi_gym.core.types import (
+    BaselineConfig,
     Cost,
     Dynamics,
     GradientSource,
-    MPPIConfig,
     PlanDiagnostics,
     PlannerConfig,
     PlanState,
-    SOPPIConfig,
-    SteinMPCConfig,
-    SVGMPPIConfig,
     UpdateRule,
 )
-from soppi_gym.core.weighting import mppi_weights, weighted_update
+from soppi_gym.core.weighting import mppi_update, mppi_weights, weighted_update
 
 __all__ = [
     "AutogradGradient",
+    "BaselineConfig",
     "Cost",
     "Dynamics",
     "GradientSource",
@@ -39,13 +37,14 @@ __all__ = [
     "SOPPIPlanner",
     "SVGMPPIConfig",
     "SVGMPPIPlanner",
-    "SamplingPlanner",
     "SteinMPCConfig",
     "SteinMPCPlanner",
     "UpdateRule",
     "check_plan_state",
     "clamp_actions",
+    "clamp_or_keep",
     "median_bandwidth",
+    "mppi_update",
     "mppi_weights",
     "pairwise_sq_distances",
     "rbf_kernel",

@@ -17,9 +17,25 @@ __all__ = [
     "AutogradGradient",
     "FiniteDifferenceDynamics",
     "SurrogateGradientDynamics",
+    "add_gradient_noise",
+    "gradient_noise",
     "sequence_cost_gradient",
     "sequence_cost_gradient_autograd",
 ]
+
+
+def gradient_noise(std: float, like: Tensor, generator: torch.Generator | None) -> Tensor | None:
+    """The paper's noisy-gradient trials: noise ``N(0, std²)`` shaped like the gradient ``like`` (any shape),
+    drawn from ``generator`` (the plan's own; None: torch's global one). None when ``std <= 0``."""
+    if std <= 0:
+        return None
+    return torch.randn(like.shape, generator=generator, dtype=like.dtype, device=like.device).mul_(std)
+
+
+def add_gradient_noise(gradient: Tensor, std: float, generator: torch.Generator | None) -> Tensor:
+    """``gradient`` with the noise of :func:`gradient_noise` added in place (unchanged when ``std <= 0``)."""
+    noise = gradient_noise(std, gradient, generator)
+    return gradient if noise is None else gradient.add_(noise)
 
 
 class AutogradGradient:

@@ -1,38 +1,37 @@
-"""The shared shells of the planners.
+"""The planner contract: :class:`Planner`, :func:`check_plan_state` and the setup every planner shares.
 
-:class:`Planner` holds what every planner shares (config checks, device/dtype, σ and bounds as tensors,
-plan-state creation); :class:`SamplingPlanner` is MPPI's step: sample, roll out (hook), weight, update,
-shift. A planner step is a function of explicit state, ``plan(x0, plan_state) -> (action, plan_state)``;
-the agent owns the plan state. MPPI-like planners override :meth:`SamplingPlanner.rollout` (SOPPI
-refines the samples there) and nothing else; planners with another step (Stein MPC) derive from
-:class:`Planner` and write their own ``plan``.
+A planner step is a function of explicit state, ``plan(x0, plan_state) -> (action, plan_state)``: a planner
+holds its hyperparameters, models and caches (compiled programs) but nothing of the step it plans, so one
+planner plans any number of plan states in any order and the same plan state replays; the agent owns them.
+The algorithms live in their own modules: MPPI in :mod:`soppi_gym.core.mppi` (SOPPI derives from it in
+:mod:`soppi_gym.core.soppi`), Stein MPC and SVG-MPPI in theirs.
+
+Besides ``plan``, a planner answers the agent layer through hooks, so that no agent needs its internals:
+:meth:`Planner.config_uses_gradients` (before a planner exists) and :attr:`Planner.uses_gradients`,
+:meth:`Planner.warm_start`, :meth:`Planner.set_last_action` and :meth:`Planner.nominal_plan`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
-import time
 from collections.abc import Sequence
-from typing import Any
 
 import torch
 from torch import Tensor
 
-from soppi_gym.core.rollout import rollout_costs, rollout_states, running_cost
-from soppi_gym.core.sampling import clamp_actions, sample_noise, shift_plan
+from soppi_gym.core.sampling import clamp_actions
 from soppi_gym.core.types import (
     SEED_RANGE,
     Cost,
     Dynamics,
-    MPPIConfig,
     PlanDiagnostics,
     PlannerConfig,
     PlanState,
     resolve_dtype,
 )
-from soppi_gym.core.weighting import mppi_weights, weighted_update
 
-__all__ = ["Planner", "SamplingPlanner", "check_plan_state", "memory_limit_bytes"]
+__all__ = ["Planner", "check_plan_state", "memory_limit_bytes"]
 
 
 def _per_dim(name: str, value: float | Sequence[float] | None, nu: int, **like) -> Tensor | None:
@@ -125,7 +124,7 @@ def check_plan_state(plan_state: object, planner: Planner, name: str = "plan_sta
 
 
 class Planner:
-    """Base class of all planners: the shared setup and plan-state creation.
+    """Base class of all planners: the contract (``plan`` and the hooks), the shared setup and plan-state creation.
 
     Args:
         config: the hyperparameters (a :class:`PlannerConfig` subclass).
@@ -161,7 +160,6 @@ class Planner:
                     f"gradient_model.{name} = {getattr(self.gradient_model, name, None)!r} must equal "
                     f"dynamics.{name} = {getattr(dynamics, name)}"
                 )
-        self._step_generator: torch.Generator | None = None  # the generator of the step being planned
         self.nx, self.nu = dynamics.nx, dynamics.nu
         self.device = torch.device(config.device)
         self.dtype = resolve_dtype(config.dtype)
@@ -239,117 +237,54 @@ class Planner:
         copy.set_state(generator.get_state())
         return copy
 
+    # -- what the agent layer asks ------------------------------------------------------------------
+    @classmethod
+    def config_uses_gradients(cls, config: PlannerConfig) -> bool:
+        """Hook: whether a planner of this class built with ``config`` takes cost gradients through a
+        differentiable model (the agent asks before building the planner, to build the gradient model)."""
+        return False
+
+    @property
+    def uses_gradients(self) -> bool:
+        """Whether this planner takes cost gradients: :meth:`config_uses_gradients` of its config."""
+        return type(self).config_uses_gradients(self.config)
+
+    def nominal_plan(self, plan_state: PlanState) -> Tensor:
+        """Hook: the plan's mean nominal action sequence [H, nu] (a view of the state's; do not modify it)."""
+        return plan_state.nominal
+
+    def warm_start(self, plan_state: PlanState, actions: Tensor) -> PlanState:
+        """Hook: a new plan state whose nominal is shifted by ``actions`` [H, nu] (e.g. a reference policy's
+        plan at an episode's first step): ``U + actions``. ``plan_state`` is not modified."""
+        self._check_actions("actions", actions, (self.config.horizon, self.nu))
+        nominal = plan_state.nominal.clone()
+        nominal += actions  # (a nominal with leading particle dims: every particle shifts)
+        return dataclasses.replace(plan_state, nominal=nominal)
+
+    def set_last_action(self, plan_state: PlanState, action: Tensor) -> PlanState:
+        """Hook: a new plan state whose nominal's last action is ``action`` [nu] (a reference policy's action
+        at the plan's end, the paper's ``U_init``). ``plan_state`` is not modified."""
+        self._check_actions("action", action, (self.nu,))
+        nominal = plan_state.nominal.clone()
+        nominal[..., -1, :] = action
+        return dataclasses.replace(plan_state, nominal=nominal)
+
+    @staticmethod
+    def _check_actions(name: str, actions: object, shape: tuple[int, ...]) -> None:
+        if not isinstance(actions, torch.Tensor) or tuple(actions.shape) != shape:
+            got = tuple(actions.shape) if isinstance(actions, torch.Tensor) else type(actions).__name__
+            raise ValueError(f"{name} must be a tensor of shape {shape}, got {got}")
+
     def _require_differentiable(self) -> None:
-        # for planners whose grad_mode="autograd" differentiates through the model
-        autograd = getattr(self.config, "grad_mode", None) == "autograd"
-        if autograd and not getattr(self.gradient_model, "differentiable", False):
+        # for the planners whose gradients differentiate through gradient_model (the baselines' "autograd" mode)
+        if self.uses_gradients and not getattr(self.gradient_model, "differentiable", False):
             raise ValueError(
                 "grad_mode='autograd' needs a differentiable model (dynamics.differentiable is False); pass "
                 "gradient_model= (a learned model, or FiniteDifferenceDynamics around the simulator)"
             )
 
-    def _gradient_noise(self, like: Tensor, generator: torch.Generator | None) -> Tensor | None:
-        # the paper's noisy-gradient trials: N(0, gradient_noise_std²) shaped like a gradient; None without
-        std = getattr(self.config, "gradient_noise_std", 0.0)
-        if std <= 0:
-            return None
-        return torch.randn(like.shape, generator=generator, dtype=like.dtype, device=like.device).mul_(std)
-
-    def _noisy(self, gradient: Tensor, generator: torch.Generator | None) -> Tensor:
-        # a gradient with the noise of _gradient_noise added, in place
-        noise = self._gradient_noise(gradient, generator)
-        return gradient if noise is None else gradient.add_(noise)
-
-    def _by_grad_mode(self, value: Any, score: Any, autograd: Any) -> Any:
-        # a hyperparameter whose None default depends on grad_mode (the baselines' steps, iterations, optimizer)
-        if value is not None:
-            return value
-        return score if getattr(self.config, "grad_mode", "score") == "score" else autograd
-
-    def plan(self, x0: Tensor, plan_state: PlanState, fill: Tensor | None = None) -> tuple[Tensor, PlanState]:
-        """One control step from state ``x0`` [nx]; returns ``(action [nu], new plan_state)``."""
-        raise NotImplementedError
-
-
-class SamplingPlanner(Planner):
-    """MPPI's step: sample → rollout (hook) → weight → update → shift. See :class:`Planner`."""
-
-    config: MPPIConfig
-    config_class = MPPIConfig
-
     # -- one control step -----------------------------------------------------------------------
-    def plan(self, x0: Tensor, plan_state: PlanState, fill: Tensor | None = None) -> tuple[Tensor, PlanState]:
-        """One control step from state ``x0``.
-
-        Args:
-            x0: current state, shape [nx] (any float tensor or array; converted to the planner's dtype).
-            plan_state: from :meth:`initial_state` or the previous call.
-            fill: the action appended to the plan after the shift, shape [nu] (None: zeros).
-
-        Returns:
-            ``(action [nu], new plan_state)``; the action lies within the action bounds.
-        """
-        check_plan_state(plan_state, self)
-        x0 = self._as_state(x0)
-        cfg = self.config
-        nominal = plan_state.nominal
-        generator = self._copy_generator(plan_state.generator)
-        with torch.no_grad():
-            noise = sample_noise(generator, cfg.num_samples, cfg.horizon, self.sigma)
-            samples = clamp_actions(nominal + noise, self.action_low, self.action_high)
-            self._step_generator = generator
-            if getattr(cfg, "compile", False) and type(self).rollout is SamplingPlanner.rollout:
-                costs = self._compiled_costs(x0, samples)  # (a planner with its own rollout compiles that)
-            else:
-                states, samples = self.rollout(x0, samples)
-                costs = rollout_costs(self.cost, states, samples, x0)
-            self._step_generator = None
-            weights = mppi_weights(costs, cfg.temperature)
-            new_plan = weighted_update(nominal, noise, samples, weights, cfg.update)
-            new_plan = clamp_actions(new_plan, self.action_low, self.action_high)
-            new_plan = torch.where(torch.isfinite(new_plan), new_plan, nominal)  # never return NaN
-            action = new_plan[0].clone()
-            next_nominal = shift_plan(new_plan, fill)
-        diagnostics = PlanDiagnostics(samples=samples, noise=noise, costs=costs, weights=weights, plan=new_plan,
-                                      extras=self.pop_extras())
-        return action, self._new_state(next_nominal, generator, plan_state.step + 1, diagnostics)
-
-    def pop_extras(self) -> dict[str, Tensor]:
-        """Hook: planner-specific diagnostics of the step just planned (see :class:`PlanDiagnostics`)."""
-        return {}
-
-    compile_seconds: dict[tuple[int, ...], float]
-    """With ``compile=True``: seconds of the first (compiling) call per sample shape (K, H, nu)."""
-
-    def _compiled_costs(self, x0: Tensor, samples: Tensor) -> Tensor:
-        # MPPI's rollout and costs as one compiled program, compiled once per shape
-        if type(self).rollout is not SamplingPlanner.rollout:
-            raise ValueError(f"compile=True is supported for MPPI only; {type(self).__name__} refines its rollout")
-        if not hasattr(self, "_compiled"):
-            def rollout_and_costs(x0: Tensor, samples: Tensor) -> Tensor:
-                # a plain step loop (a model's fused rollout writes into buffers with out=, which compiles
-                # badly) that adds each step's running cost as it goes: no [K, H, nx] state buffer is
-                # realised, and each timestep's actions are one contiguous row, so inductor vectorises
-                # the step (strided [K, H] reads compile to scalar loops)
-                rows = samples.transpose(0, 1).contiguous()  # [H, K, nu]
-                x = x0.expand(samples.shape[0], -1)
-                total = torch.zeros(samples.shape[0], dtype=samples.dtype, device=samples.device)
-                for t in range(samples.shape[1]):
-                    x_next = self.dynamics.step(x, rows[t])
-                    total = total + running_cost(self.cost, x_next, rows[t], t, x)
-                    x = x_next
-                return total + self.cost.terminal(x)
-
-            self._compiled = torch.compile(rollout_and_costs, dynamic=False)
-            self.compile_seconds = {}
-        shape = tuple(samples.shape)
-        if shape in self.compile_seconds:
-            return self._compiled(x0, samples)
-        start = time.perf_counter()
-        costs = self._compiled(x0, samples)
-        self.compile_seconds[shape] = time.perf_counter() - start
-        return costs
-
-    def rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
-        """Hook: roll the samples out. Returns ``(states [K, H, nx], actions rolled out [K, H, nu])``."""
-        return rollout_states(self.dynamics, x0, samples), samples
+    def plan(self, x0: Tensor, plan_state: PlanState) -> tuple[Tensor, PlanState]:
+        """One control step from state ``x0`` [nx]: ``(action [nu], new plan_state)``. A pure function of
+        ``x0`` and ``plan_state`` (which it never mutates): the same arguments give the same results."""
+        raise NotImplementedError

@@ -10,31 +10,86 @@ the step is taken:
     x_{t+1} = f(x_t, v_t)
 
 The kernel is over the K particles' actions at that timestep only. Costs, weights, the update and the
-shift are MPPI's. With ``svgd_step_size = 0`` (or ``svgd_steps = 0``) SOPPI reproduces MPPI exactly
-for the same seed. ``config.update`` chooses between ``u* = U + Σ w ε`` (the original noise: the SVGD
-moves then only decide the weights) and ``u* = Σ w v`` (the moved samples).
+shift are MPPI's (:mod:`soppi_gym.core.mppi`). With ``svgd_step_size = 0`` (or ``svgd_steps = 0``) SOPPI
+reproduces MPPI exactly for the same seed. ``config.update`` chooses between ``u* = U + Σ w ε`` (the original
+noise: the SVGD moves then only decide the weights) and ``u* = Σ w v`` (the moved samples). ``compile=True``
+runs this rollout as compiled code (:class:`soppi_gym.core.compiled.CompiledSOPPI`).
 """
 
 from __future__ import annotations
 
-import logging
-import time
-import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import Tensor
 
-from soppi_gym.core.gradients import AutogradGradient
+from soppi_gym.core.checks import check_iterations, check_number, check_positive_int, is_int
+from soppi_gym.core.compiled import CompiledSOPPI
+from soppi_gym.core.gradients import AutogradGradient, gradient_noise
 from soppi_gym.core.kernels import binned_svgd_direction, median_bandwidth, svgd_direction
-from soppi_gym.core.planner import SamplingPlanner
-from soppi_gym.core.sampling import clamp_actions
-from soppi_gym.core.types import Cost, Dynamics, GradientSource, SOPPIConfig
+from soppi_gym.core.mppi import MPPIConfig, MPPIPlanner
+from soppi_gym.core.sampling import clamp_or_keep
+from soppi_gym.core.types import Cost, Dynamics, GradientSource, PlannerConfig
 
-__all__ = ["SOPPIPlanner"]
+__all__ = ["SOPPIConfig", "SOPPIPlanner"]
+
+Refine = Callable[[Tensor, Tensor, int, "Tensor | None", "Tensor | None"], tuple[Tensor, Tensor, Tensor]]
+"""The signature of :meth:`SOPPIPlanner.refine` (``x, v, t, noise, workspace``), or its compiled copy."""
 
 
-class SOPPIPlanner(SamplingPlanner):
-    """SOPPI. See :class:`~soppi_gym.core.planner.SamplingPlanner` for the planning API.
+@dataclass(frozen=True)
+class SOPPIConfig(MPPIConfig):
+    """Hyperparameters of SOPPI: MPPI plus per-timestep SVGD on the sampled actions (Algorithm 1)."""
+
+    svgd_steps: int = 1
+    """M, the number of SVGD updates of the K actions at each timestep of the rollout (0 to
+    :data:`MAX_ITERATIONS`)."""
+    svgd_step_size: float = 0.5
+    """ε of the SVGD update ``v ← v + ε φ(v)`` (in action units: a step moves actions by ~ε·|φ|)."""
+    likelihood_scale: float = 1.0
+    """α of the likelihood ``exp(-α L)``: the SVGD score is ``-α ∇_v L(f(x_t, v), v)``."""
+    bandwidth: float | None = None
+    """h of the RBF kernel ``k(v, v') = exp(-‖v - v'‖² / h)`` (the paper's 2σ_k²). None: the median
+    heuristic ``h = median(‖v_i - v_j‖²) / log(K + 1)`` per timestep and SVGD step (the median estimated
+    on ``median_subsample`` particles)."""
+    median_subsample: int = 128
+    """Pairwise distances of this many particles give the median heuristic (exact when >= K); a full
+    K² median at every timestep would cost more than the kernel itself."""
+    gradient_noise_std: float = 0.0
+    """Standard deviation of Gaussian noise added to every cost gradient the planner computes (the
+    paper's noisy-gradient trials), drawn from the plan's own generator. 0: exact gradients."""
+    kernel: Literal["exact", "binned"] = "exact"
+    """How the SVGD direction is computed: ``"exact"`` (the dense K×K kernel) or ``"binned"`` (1-D actions
+    only: linear binning onto ``kernel_bins`` grid points, O(K + bins) memory, ~1e-3 relative error at
+    512 bins; see :func:`soppi_gym.core.kernels.binned_svgd_direction`)."""
+    kernel_bins: int = 512
+    """Grid points of the binned kernel."""
+    compile_timesteps: int = 4
+    """With ``compile=True`` (and the default autograd gradient): timesteps per compiled program. Each call
+    of compiled code costs ~60-100 µs of guards and wrappers, so consecutive timesteps share one; the
+    compile time grows with it (cart-pole, binned kernel, K=500, H=80: 1 / 2 / 4 / 8 timesteps gave
+    21.3 / 18.9 / 15.1 / 15.8 ms per control step after 35 / 42 / 60 / 92 s of compiling)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_iterations("svgd_steps", self.svgd_steps, 0)
+        check_number("svgd_step_size", self.svgd_step_size, positive=False)
+        check_number("likelihood_scale", self.likelihood_scale, positive=False)
+        if self.bandwidth is not None:
+            check_number("bandwidth", self.bandwidth, positive=True)
+        check_positive_int("median_subsample", self.median_subsample)
+        check_number("gradient_noise_std", self.gradient_noise_std, positive=False)
+        if self.kernel not in ("exact", "binned"):
+            raise ValueError(f"kernel must be 'exact' or 'binned', got {self.kernel!r}")
+        if not is_int(self.kernel_bins) or self.kernel_bins < 2:
+            raise ValueError(f"kernel_bins must be an integer >= 2, got {self.kernel_bins!r}")
+        check_positive_int("compile_timesteps", self.compile_timesteps)
+
+
+class SOPPIPlanner(MPPIPlanner):
+    """SOPPI: MPPI whose :meth:`rollout` moves each timestep's samples by SVGD. See :class:`MPPIPlanner`.
 
     Args:
         config: a :class:`SOPPIConfig`.
@@ -58,157 +113,114 @@ class SOPPIPlanner(SamplingPlanner):
         super().__init__(config, dynamics, cost, gradient_model)
         if config.kernel == "binned" and self.nu != 1:
             raise ValueError(f"kernel='binned' needs one action dim, this model has nu={self.nu}; use kernel='exact'")
-        self._refines = config.svgd_steps > 0 and config.svgd_step_size > 0
-        if gradient is None and self._refines:
+        if gradient is None and self.uses_gradients:
             gradient = AutogradGradient(self.gradient_model, cost, config.horizon)
         self.gradient = gradient
-        self._workspace: Tensor | None = None  # the K×K kernel buffer, reused across timesteps
-        self._term_sums: list[Tensor] = []  # Σ_k |driving_k|, Σ_k |repulsive_k| of each SVGD step
-        self.compile_seconds: dict[tuple[int, ...], float] = {}
-        self._refine_compiled = None
-        self._timestep_compiled = None
-        if config.compile and self._refines:
-            # dynamo keeps its compiled graphs per code object and gives up (runs eager) after
-            # recompile_limit (8) variants; every SOPPI planner and shape adds a few, so allow more
-            dynamo_config = torch._dynamo.config
-            dynamo_config.recompile_limit = max(dynamo_config.recompile_limit, 64)
-            self._refine_compiled = torch.compile(self._refine)
-            # inductor's C++ wrapper: the generated program's buffer and extern-call bookkeeping runs in C++,
-            # not Python (~50 µs less per call on the cart-pole; it compiles longer)
-            self._timestep_compiled = torch.compile(self._timestep, options={"cpp_wrapper": True})
-        # compiled with the default autograd source: torch.func.grad, so whole timesteps (M SVGD steps
-        # and the dynamics step) are one program
-        self._functional_gradient = self._refine_compiled is not None and isinstance(gradient, AutogradGradient)
+        # compile=True: SOPPI's own compiled rollout replaces MPPI's (eager when nothing is refined)
+        self.compiled = CompiledSOPPI(self) if config.compile and self.uses_gradients else None
+
+    @classmethod
+    def config_uses_gradients(cls, config: PlannerConfig) -> bool:
+        """SOPPI takes gradients when it refines: ``svgd_steps > 0`` and ``svgd_step_size > 0``."""
+        return config.svgd_steps > 0 and config.svgd_step_size > 0
 
     def buffer_elements(self) -> int:
         """MPPI's buffers, the moved copy of the samples and, with the exact kernel, its K×K kernel and
         distances."""
         cfg = self.config
-        refines = cfg.svgd_steps > 0 and cfg.svgd_step_size > 0
-        kernel = 2 * cfg.num_samples**2 if refines and cfg.kernel == "exact" else 4 * cfg.kernel_bins
+        kernel = 2 * cfg.num_samples**2 if self.uses_gradients and cfg.kernel == "exact" else 4 * cfg.kernel_bins
         return super().buffer_elements() + cfg.num_samples * cfg.horizon * self.nu + kernel
 
-    def rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
-        """Roll out with per-timestep SVGD. Returns ``(states [K, H, nx], moved actions [K, H, nu])``.
+    def kernel_workspace(self, num_samples: int) -> Tensor | None:
+        """The [K, K] buffer one rollout's exact kernels are written into (reused across its timesteps and SVGD
+        steps: no fresh page faults per kernel); None for the binned kernel or without refinement."""
+        if not self.uses_gradients or self.config.kernel != "exact":
+            return None
+        return torch.empty((num_samples, num_samples), dtype=self.dtype, device=self.device)
 
-        With ``compile=True`` the rollout runs as ``torch.compile``d code. With the default autograd
-        gradient (taken with ``torch.func.grad``) each ``config.compile_timesteps`` consecutive timesteps
-        are one program: per timestep the M SVGD steps (gradient, bandwidth, kernel, update) and the
-        dynamics step, with the noise drawn outside in the eager order. For other gradient sources and
-        for models that step outside torch (MuJoCo's finite differences, learned-model surrogates) the
-        SVGD step is compiled with a graph break at the gradient, and the dynamics step runs eager. The first rollout
-        of a sample shape (K, H, nu) compiles (a few graphs: the timestep index becomes dynamic after its
-        first change) and its seconds are kept in ``compile_seconds``.
-        """
-        shape = tuple(samples.shape)
-        if self._refine_compiled is not None and shape not in self.compile_seconds:
-            if self._functional_gradient:
-                x, v = x0.expand(shape[0], -1), samples[:, 0]
-                self.gradient.warm_up(x, v)
-                try:  # a model that steps outside torch (MuJoCo's finite differences) cannot run under
-                    self.gradient.functional(x, v, 0)  # torch.func.grad: take its gradient with autograd.grad
-                except (RuntimeError, NotImplementedError, TypeError):
-                    self._functional_gradient = False
-            start = time.perf_counter()
-            # while compiling, inductor says that it leaves the binned kernel's complex FFT to aten (a warning)
-            # and that the C++ wrapper calls some aten ops through its proxy executor (a log line per op and
-            # program): both as intended, so both are kept quiet here
-            inductor_log = logging.getLogger("torch._inductor.ir")
-            level = inductor_log.level
-            inductor_log.setLevel(logging.ERROR)
-            try:
-                with warnings.catch_warnings():
-                    warnings.filterwarnings("ignore", message="Torchinductor does not support .*complex")
-                    result = self._rollout(x0, samples)
-            finally:
-                inductor_log.setLevel(level)
-            self.compile_seconds[shape] = time.perf_counter() - start
-            return result
-        return self._rollout(x0, samples)
-
-    def _rollout(self, x0: Tensor, samples: Tensor) -> tuple[Tensor, Tensor]:
+    # -- Algorithm 1 ---------------------------------------------------------------------------------------
+    def rollout(
+        self, x0: Tensor, samples: Tensor, generator: torch.Generator | None, refine: Refine | None = None
+    ) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
+        """Roll out with M SVGD steps per timestep (Algorithm 1). Returns ``(states [K, H, nx], moved actions
+        [K, H, nu], extras)``, the extras SOPPI's ``"driving_step"`` and ``"repulsive_step"``
+        (see :meth:`svgd_extras`). ``generator``: the step's, for the gradient noise; ``refine``: the SVGD
+        update (default :meth:`refine`; the compiled execution passes its compiled copy)."""
         cfg = self.config
         K, H, _ = samples.shape
-        self._term_sums = []
+        refines = self.uses_gradients
+        workspace = self.kernel_workspace(K)
+        sums: list[Tensor] = []  # Σ_k |driving_k|, Σ_k |repulsive_k| of each SVGD step
         moved = samples.clone()
         states = torch.empty((K, H, self.nx), dtype=samples.dtype, device=samples.device)
         x = x0.expand(K, -1)
-        if self._timestep_compiled is not None and self._functional_gradient:
-            chunk = cfg.compile_timesteps
-            for start in range(0, H, chunk):
-                stop = min(start + chunk, H)
-                # each SVGD step's noise is drawn here, in the eager path's order, from the plan's generator
-                noises = [self._gradient_noise(moved[:, 0], self._step_generator)
-                          for _ in range((stop - start) * cfg.svgd_steps)]
-                x, moved[:, start:stop], states[:, start:stop], sums = self._timestep_compiled(
-                    x, moved[:, start:stop], start, noises)
-                self._term_sums.append(sums)
-            return states, moved
         for t in range(H):
             v = moved[:, t]
-            if self._refines:
+            if refines:
                 for _ in range(cfg.svgd_steps):
-                    v = self.svgd_step(x, v, t)
+                    v = self.svgd_step(x, v, t, generator, sums, workspace, refine)
                 moved[:, t] = v
-            x = self.dynamics.step(x, v)
+            x = self.dynamics.step(x, v)  # x_{t+1} = f(x_t, v_t)
             states[:, t] = x
-        return states, moved
+        return states, moved, self.svgd_extras(sums)
 
-    def _timestep(
-        self, x: Tensor, actions: Tensor, start: int, noises: list[Tensor | None]
-    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        # the compiled program of timesteps start .. start + C - 1 (actions [K, C, nu]): for each, M SVGD
-        # steps, then the dynamics step; returns (x after the last, moved actions [K, C, nu], states
-        # [K, C, nx], [Σ|driving|, Σ|repulsive|] of each SVGD step, flattened)
-        sums, moved, states = [], [], []
-        noise_of = iter(noises)
-        for offset in range(actions.shape[1]):
-            v = actions[:, offset]
-            for _ in range(self.config.svgd_steps):
-                v, driving, repulsive = self._refine(x, v, start + offset, next(noise_of))
-                sums += [driving, repulsive]
-            x = self.dynamics.step(x, v)
-            moved.append(v)
-            states.append(x)
-        return x, torch.stack(moved, dim=1), torch.stack(states, dim=1), torch.stack(sums)
+    def svgd_step(
+        self,
+        x: Tensor,
+        v: Tensor,
+        t: int,
+        generator: torch.Generator | None = None,
+        sums: list[Tensor] | None = None,
+        workspace: Tensor | None = None,
+        refine: Refine | None = None,
+    ) -> Tensor:
+        """One SVGD update of the K actions of timestep t. Shapes: x [K, nx], v [K, nu] -> [K, nu].
 
-    def pop_extras(self) -> dict[str, Tensor]:
-        """Mean absolute action change per SVGD step from the driving and the repulsive term."""
-        if not self._term_sums:
-            return {}
-        sums = torch.cat([term.reshape(-1) for term in self._term_sums]).view(-1, 2)  # [H * M, 2]
-        mean = sums.mean(0) * (self.config.svgd_step_size / (self.config.num_samples * self.nu))
-        self._term_sums = []
-        return {"driving_step": mean[0], "repulsive_step": mean[1]}
-
-    def svgd_step(self, x: Tensor, v: Tensor, t: int) -> Tensor:
-        """One SVGD update of the K actions of timestep t. Shapes: x [K, nx], v [K, nu] -> [K, nu]."""
-        noise = self._gradient_noise(v, self._step_generator)  # drawn outside compiled code, from the plan's generator
-        refine = self._refine_compiled if self._refine_compiled is not None else self._refine
-        moved, driving, repulsive = refine(x, v, t, noise)
-        self._term_sums.append(driving)
-        self._term_sums.append(repulsive)
+        ``generator`` gives the gradient noise (None: torch's global one), ``sums`` (if given) receives the
+        step's Σ_k |driving_k| and Σ_k |repulsive_k|, ``workspace`` is a [K, K] buffer for the exact kernel and
+        ``refine`` the update to apply (default :meth:`refine`).
+        """
+        noise = gradient_noise(self.config.gradient_noise_std, v, generator)  # drawn outside compiled code
+        moved, driving, repulsive = (refine or self.refine)(x, v, t, noise, workspace)
+        if sums is not None:
+            sums += [driving, repulsive]
         return moved
 
-    def _refine(self, x: Tensor, v: Tensor, t: int, noise: Tensor | None) -> tuple[Tensor, Tensor, Tensor]:
-        # the update and Σ_k |driving_k|, Σ_k |repulsive_k| (pure: the compiled path runs this same code)
+    def refine(
+        self, x: Tensor, v: Tensor, t: int, noise: Tensor | None, workspace: Tensor | None = None,
+        functional: bool = False,
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """The arithmetic of one SVGD update: ``(moved v [K, nu], Σ_k |driving_k|, Σ_k |repulsive_k|)``.
+
+        Pure (the compiled execution runs this same code): the gradient noise ``noise`` [K, nu] (or None) is
+        drawn by the caller; ``functional`` takes the gradient with ``torch.func.grad`` (compiled whole
+        timesteps) instead of ``autograd.grad``.
+        """
         cfg = self.config
         # a particle whose state blew up (inf/NaN gradient) gets no driving term, instead of spreading
         # NaN to every particle through the kernel sum
-        gradient = self.gradient.functional(x, v, t) if self._functional_gradient else self.gradient(x, v, t)
+        gradient = self.gradient.functional(x, v, t) if functional else self.gradient(x, v, t)  # g = ∇_v L
         score = torch.nan_to_num(gradient, nan=0.0, posinf=0.0, neginf=0.0)
         if noise is not None:
             score = score + noise
-        score = score * (-cfg.likelihood_scale)
+        score = score * (-cfg.likelihood_scale)  # -α g
         bandwidth = cfg.bandwidth if cfg.bandwidth is not None else median_bandwidth(v, cfg.median_subsample)
         parts: dict[str, Tensor] = {}
         if cfg.kernel == "binned":
             phi = binned_svgd_direction(v, score, bandwidth, cfg.kernel_bins, parts)
         else:
-            if self._workspace is None or self._workspace.shape[0] != v.shape[0]:
-                self._workspace = torch.empty((v.shape[0], v.shape[0]), dtype=v.dtype, device=v.device)
-            phi = svgd_direction(v, score, bandwidth, self._workspace, parts)
-        moved = clamp_actions(torch.add(v, phi, alpha=cfg.svgd_step_size), self.action_low, self.action_high)
-        moved = torch.where(torch.isfinite(moved), moved, v)  # overflow (inf - inf) keeps the old action
+            phi = svgd_direction(v, score, bandwidth, workspace, parts)  # φ (Eq. 6), RBF kernel (Eq. 8)
+        # v ← clamp(v + ε φ); an overflow (inf - inf) keeps the old action
+        moved = clamp_or_keep(torch.add(v, phi, alpha=cfg.svgd_step_size), v, self.action_low, self.action_high)
         return (moved, torch.linalg.vector_norm(parts["driving"], 1),  # Σ |driving| over particles
                 torch.linalg.vector_norm(parts["repulsive"], 1))
+
+    def svgd_extras(self, sums: list[Tensor]) -> dict[str, Tensor]:
+        """The step's extras from the term sums of its SVGD steps (0-d tensors, or flattened per program):
+        the mean absolute action change per SVGD step from the driving and the repulsive term (empty without
+        SVGD steps)."""
+        if not sums:
+            return {}
+        flat = torch.cat([term.reshape(-1) for term in sums]).view(-1, 2)  # [H * M, 2]
+        mean = flat.mean(0) * (self.config.svgd_step_size / (self.config.num_samples * self.nu))
+        return {"driving_step": mean[0], "repulsive_step": mean[1]}

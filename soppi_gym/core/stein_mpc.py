@@ -35,26 +35,66 @@ wide as the noise pulls each iteration back toward the step's start: raise ``pri
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
-from soppi_gym.core.gradients import sequence_cost_gradient
+from soppi_gym.core.checks import check_iterations, check_number, check_positive_int, is_real
+from soppi_gym.core.gradients import add_gradient_noise, sequence_cost_gradient
 from soppi_gym.core.kernels import median_bandwidth, svgd_direction
 from soppi_gym.core.optim import AscentOptimizer
 from soppi_gym.core.planner import Planner, check_plan_state
 from soppi_gym.core.rollout import rollout_costs, rollout_states
-from soppi_gym.core.sampling import clamp_actions, sample_noise
-from soppi_gym.core.types import Cost, Dynamics, PlanDiagnostics, PlanState, SteinMPCConfig
+from soppi_gym.core.sampling import clamp_actions, clamp_or_keep, sample_noise, shift_plan
+from soppi_gym.core.types import BaselineConfig, Cost, Dynamics, PlanDiagnostics, PlannerConfig, PlanState
 from soppi_gym.core.weighting import finite_costs
 
-__all__ = ["SteinMPCPlanner"]
+__all__ = ["SteinMPCConfig", "SteinMPCPlanner"]
+
+
+@dataclass(frozen=True)
+class SteinMPCConfig(BaselineConfig):
+    """Hyperparameters of Stein MPC (Lambert et al. 2020). ``num_samples`` (K) is the total number of
+    rollouts per iteration, shared by the particles (K // N each; the K mod N rest is unused), so budgets
+    compare with MPPI's K. In ``"autograd"`` mode K is unused: the N particles are rolled out themselves."""
+
+    num_particles: int = 4
+    """N, the number of particles (Gaussians over whole control sequences)."""
+    iterations: int | None = None
+    """L, SVGD iterations per control step (1 to :data:`MAX_ITERATIONS`). None: 1 in ``"score"`` mode, 100 in
+    ``"autograd"`` mode."""
+    step_size: float | None = None
+    """ε of ``θ ← θ + ε φ`` (or Adam's learning rate). None: ``N σ²`` in ``"score"`` mode (a lone particle
+    moves as MPPI's update), 0.05 in ``"autograd"`` mode (the SOPPI paper's learning rate)."""
+    prior_sigma: float | None = None
+    """σ_p of each mixture component of the prior (and of the initial particles). None: ``noise_sigma``;
+    ``math.inf``: no prior."""
+    bandwidth: float | None = None
+    """h of the RBF kernel over whole sequences. None: ``median_{i<j} ‖θ_i − θ_j‖² / log(N + 1)``."""
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_positive_int("num_particles", self.num_particles)
+        if self.iterations is not None:
+            check_iterations("iterations", self.iterations, 1)
+        if self.step_size is not None:
+            check_number("step_size", self.step_size, positive=False)
+        if self.prior_sigma is not None and not (is_real(self.prior_sigma) and self.prior_sigma > 0):
+            raise ValueError(f"prior_sigma must be > 0 (math.inf for no prior) or None, got {self.prior_sigma!r}")
+        if self.bandwidth is not None:
+            check_number("bandwidth", self.bandwidth, positive=True)
+        if self.num_samples < self.num_particles and self.grad_mode == "score":
+            raise ValueError(
+                f"num_samples must be >= num_particles in 'score' mode (each particle needs samples), "
+                f"got {self.num_samples} < {self.num_particles}"
+            )
 
 
 class SteinMPCPlanner(Planner):
     """Stein MPC with the :class:`~soppi_gym.core.planner.Planner` interface.
 
-    The plan state's ``nominal`` holds the N particles, shape [N, H, nu].
+    The plan state's ``nominal`` holds the N particles, shape [N, H, nu]: :meth:`warm_start` and
+    :meth:`set_last_action` (the inherited ones) change every particle, :meth:`nominal_plan` is their mean.
     """
 
     config: SteinMPCConfig
@@ -74,10 +114,15 @@ class SteinMPCPlanner(Planner):
             self.step_size = config.num_particles * self.sigma**2
         else:
             self.step_size = torch.full_like(self.sigma, 0.05)
-        self.iterations = self._by_grad_mode(config.iterations, 1, 100)
-        self.optimizer = self._by_grad_mode(config.optimizer, "sgd", "adam")
+        self.iterations = config.by_grad_mode(config.iterations, 1, 100)
+        self.optimizer = config.by_grad_mode(config.optimizer, "sgd", "adam")
         prior = config.prior_sigma if config.prior_sigma is not None else math.sqrt(sigma2)
         self.prior_sigma = float(prior)
+
+    @classmethod
+    def config_uses_gradients(cls, config: PlannerConfig) -> bool:
+        """Stein MPC takes gradients in ``grad_mode="autograd"``."""
+        return config.grad_mode == "autograd"
 
     def buffer_elements(self) -> int:
         """The N·(K // N) samples' states, noise and samples (score mode) or the N particles' rollouts
@@ -102,6 +147,10 @@ class SteinMPCPlanner(Planner):
         generator = self._copy_generator(plan_state.generator)
         return self._new_state(self._initial_particles(generator), generator)
 
+    def nominal_plan(self, plan_state: PlanState) -> Tensor:
+        """The particles' mean [H, nu]."""
+        return plan_state.nominal.mean(0)
+
     def _initial_particles(self, generator: torch.Generator) -> Tensor:
         N, H = self.num_particles, self.config.horizon
         spread = self.prior_sigma if math.isfinite(self.prior_sigma) else float(self.sigma.mean())
@@ -111,7 +160,7 @@ class SteinMPCPlanner(Planner):
         return clamp_actions(particles, self.action_low, self.action_high)
 
     # -- one control step -------------------------------------------------------------------------
-    def plan(self, x0: Tensor, plan_state: PlanState, fill: Tensor | None = None) -> tuple[Tensor, PlanState]:
+    def plan(self, x0: Tensor, plan_state: PlanState) -> tuple[Tensor, PlanState]:
         """One control step. Returns ``(action [nu], plan_state)`` with the shifted particles."""
         check_plan_state(plan_state, self)
         x0 = self._as_state(x0)
@@ -131,8 +180,7 @@ class SteinMPCPlanner(Planner):
                     particles.reshape(N, -1), subsample=N
                 )
                 phi = svgd_direction(particles.reshape(N, -1), score.reshape(N, -1), bandwidth).view(N, H, nu)
-                moved = clamp_actions(optimizer.step(particles, phi), self.action_low, self.action_high)
-                particles = torch.where(torch.isfinite(moved), moved, particles)
+                particles = clamp_or_keep(optimizer.step(particles, phi), particles, self.action_low, self.action_high)
             if self.config.grad_mode == "autograd":  # rank (and report) the particles actually returned
                 final_costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, particles),
                                                          particles, x0))  # particles are within the bounds
@@ -145,7 +193,7 @@ class SteinMPCPlanner(Planner):
             best = torch.argmax(particle_weights)
             plan = particles[best]
             action = plan[0].clone()
-            shifted = clamp_actions(self._shift_all(particles, fill), self.action_low, self.action_high)
+            shifted = clamp_actions(shift_plan(particles), self.action_low, self.action_high)  # every particle
         samples, noise, costs, sample_weights = record
         weights = particle_weights if sample_weights is None else (sample_weights * particle_weights[:, None])
         diagnostics = PlanDiagnostics(
@@ -153,14 +201,6 @@ class SteinMPCPlanner(Planner):
             extras={"particles": particles, "particle_weights": particle_weights},
         )
         return action, self._new_state(shifted, generator, plan_state.step + 1, diagnostics)
-
-    @staticmethod
-    def _shift_all(particles: Tensor, fill: Tensor | None) -> Tensor:
-        # shift_plan for every particle at once: [N, H, nu]
-        shifted = torch.empty_like(particles)
-        shifted[:, :-1] = particles[:, 1:]
-        shifted[:, -1] = 0 if fill is None else fill
-        return shifted
 
     def _sampled_score(self, x0: Tensor, particles: Tensor, generator: torch.Generator):
         """The sample-based score Σ_j softmax_j(-C_ij/λ) ε_ij / σ² and logmeanexp_j(-C_ij/λ)."""
@@ -184,7 +224,7 @@ class SteinMPCPlanner(Planner):
         costs, grad = sequence_cost_gradient(self.gradient_model, self.cost, x0, particles, self.action_low,
                                              self.action_high)
         costs = finite_costs(costs)
-        score = self._noisy(grad, generator).div_(-self.config.temperature)
+        score = add_gradient_noise(grad, self.config.gradient_noise_std, generator).div_(-self.config.temperature)
         log_likelihood = (costs - costs.min()).div_(-self.config.temperature)
         return score, log_likelihood, (particles, torch.zeros_like(particles), costs, None)
 

@@ -28,18 +28,78 @@ solution; in autograd mode the score is ``-∇C/λ`` and the guide iterates with
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import torch
 from torch import Tensor
 
-from soppi_gym.core.gradients import sequence_cost_gradient
+from soppi_gym.core.checks import check_iterations, check_number, check_positive_int, check_update, is_real
+from soppi_gym.core.gradients import add_gradient_noise, sequence_cost_gradient
 from soppi_gym.core.optim import AscentOptimizer
 from soppi_gym.core.planner import Planner, check_plan_state
 from soppi_gym.core.rollout import rollout_costs, rollout_states
-from soppi_gym.core.sampling import clamp_actions, sample_noise, shift_plan
-from soppi_gym.core.types import Cost, Dynamics, PlanDiagnostics, PlanState, SVGMPPIConfig
-from soppi_gym.core.weighting import finite_costs, mppi_weights, weighted_update
+from soppi_gym.core.sampling import clamp_actions, clamp_or_keep, sample_noise, shift_plan
+from soppi_gym.core.types import (
+    BaselineConfig,
+    Cost,
+    Dynamics,
+    PlanDiagnostics,
+    PlannerConfig,
+    PlanState,
+    UpdateRule,
+)
+from soppi_gym.core.weighting import finite_costs, mppi_update, mppi_weights
 
-__all__ = ["SVGMPPIPlanner"]
+__all__ = ["SVGMPPIConfig", "SVGMPPIPlanner"]
+
+
+@dataclass(frozen=True)
+class SVGMPPIConfig(BaselineConfig):
+    """Hyperparameters of SVG-MPPI (Honda, Akai, Suzuki, ICRA 2024). ``num_samples`` (K) is the final
+    MPPI step's sample count; the guide's iterations add ``guide_samples`` rollouts each."""
+
+    update: UpdateRule = "noise"
+    """The final MPPI step's update rule, as MPPI's (:class:`~soppi_gym.core.mppi.MPPIConfig`): ``"noise"``
+    (``u* = U + Σ w ε``) or ``"samples"`` (``u* = Σ w v``). See :data:`UpdateRule`."""
+    guide_samples: int = 100
+    """Samples around the guide per iteration, to estimate its gradient (``"score"`` mode)."""
+    guide_iterations: int | None = None
+    """L, guide updates per control step (1 to :data:`MAX_ITERATIONS`). None: 10 (``"score"``) or 100
+    (``"autograd"``)."""
+    guide_step_size: float | None = None
+    """η of ``g ← g + η s`` (or Adam's learning rate). None: ``σ_g² / 2`` (``"score"``: a damped MPPI step)
+    or 0.05 (``"autograd"``)."""
+    guide_noise_sigma: float | None = None
+    """σ_g of the guide's gradient samples. None: ``noise_sigma``."""
+    sigma_range: tuple[float, float] = (1.0, 3.0)
+    """The fitted per-timestep sampling std is clamped to ``[lo·σ, hi·σ]``. The fit almost never decides
+    (the cost-weighted std of ~L nearly equal iterates is tiny), so ``lo`` is in effect the sampling std.
+    Default ``lo = 1``: never narrower than MPPI's σ. The reference code's ratio (0.3, its steering
+    task's min/default covariance) made the autograd mode drift the cart-pole's cart by 1.5–2.6 m."""
+    prior_weight: float = 0.1
+    """α of the prior term ``λ (1 − α) Σ_t (U_t − μ_t) ε_t / σ_t²`` pulling the MPPI step toward the nominal."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_update(self.update)
+        check_positive_int("guide_samples", self.guide_samples)
+        if self.guide_iterations is not None:
+            check_iterations("guide_iterations", self.guide_iterations, 1)
+        if self.guide_step_size is not None:
+            check_number("guide_step_size", self.guide_step_size, positive=False)
+        if self.guide_noise_sigma is not None:
+            check_number("guide_noise_sigma", self.guide_noise_sigma, positive=True)
+        try:
+            low_high = tuple(self.sigma_range)
+        except TypeError:
+            low_high = ()
+        numeric = all(is_real(v) and math.isfinite(v) for v in low_high)
+        if len(low_high) != 2 or not numeric or not 0 < low_high[0] <= low_high[1]:
+            raise ValueError(f"sigma_range must be (lo, hi) with 0 < lo <= hi, got {self.sigma_range!r}")
+        check_number("prior_weight", self.prior_weight, positive=False)
+        if self.prior_weight > 1:
+            raise ValueError(f"prior_weight must be in [0, 1], got {self.prior_weight!r}")
 
 
 class SVGMPPIPlanner(Planner):
@@ -53,10 +113,6 @@ class SVGMPPIPlanner(Planner):
         self, config: SVGMPPIConfig, dynamics: Dynamics, cost: Cost, gradient_model: Dynamics | None = None
     ) -> None:
         super().__init__(config, dynamics, cost, gradient_model)
-        if config.compile:
-            raise ValueError(
-                "compile=True is supported for MPPI and SOPPI only; SVG-MPPI steps through its rollout itself"
-            )
         self._require_differentiable()
         guide_sigma = config.guide_noise_sigma
         self.guide_sigma = self.sigma.clone() if guide_sigma is None else torch.full_like(self.sigma, guide_sigma)
@@ -66,15 +122,20 @@ class SVGMPPIPlanner(Planner):
             self.guide_step = 0.5 * self.guide_sigma**2
         else:
             self.guide_step = torch.full_like(self.sigma, 0.05)
-        self.iterations = self._by_grad_mode(config.guide_iterations, 10, 100)
-        self.optimizer = self._by_grad_mode(config.optimizer, "sgd", "adam")
+        self.iterations = config.by_grad_mode(config.guide_iterations, 10, 100)
+        self.optimizer = config.by_grad_mode(config.optimizer, "sgd", "adam")
+
+    @classmethod
+    def config_uses_gradients(cls, config: PlannerConfig) -> bool:
+        """SVG-MPPI takes gradients in ``grad_mode="autograd"``."""
+        return config.grad_mode == "autograd"
 
     def buffer_elements(self) -> int:
         """The K samples' and the guide's ``guide_samples + 1`` samples' states, noise and samples, and the
         guide's iterates [L + 1, H, nu]."""
         cfg = self.config
         rollouts = cfg.num_samples + (cfg.guide_samples + 1 if cfg.grad_mode == "score" else 4)
-        iterations = self._by_grad_mode(cfg.guide_iterations, 10, 100)
+        iterations = cfg.by_grad_mode(cfg.guide_iterations, 10, 100)
         return rollouts * cfg.horizon * (self.nx + 2 * self.nu + 1) + (iterations + 2) * cfg.horizon * self.nu
 
     def plan_state_shapes(self) -> dict[str, tuple[int, ...]]:
@@ -94,7 +155,14 @@ class SVGMPPIPlanner(Planner):
         state.carry = {"guide": self._zero_plan()}
         return state
 
-    def plan(self, x0: Tensor, plan_state: PlanState, fill: Tensor | None = None) -> tuple[Tensor, PlanState]:
+    def warm_start(self, plan_state: PlanState, actions: Tensor) -> PlanState:
+        """The nominal and the carried guide, both shifted by ``actions`` [H, nu]."""
+        state = super().warm_start(plan_state, actions)
+        if "guide" in state.carry:
+            state.carry = {**state.carry, "guide": state.carry["guide"] + actions}
+        return state
+
+    def plan(self, x0: Tensor, plan_state: PlanState) -> tuple[Tensor, PlanState]:
         """One control step. Returns ``(action [nu], plan_state)``."""
         check_plan_state(plan_state, self)
         x0 = self._as_state(x0)
@@ -109,8 +177,7 @@ class SVGMPPIPlanner(Planner):
                 score, guide_cost = self._guide_score(x0, guide, generator)
                 iterates.append(guide)
                 iterate_costs.append(guide_cost)
-                moved = clamp_actions(optimizer.step(guide, score), self.action_low, self.action_high)
-                guide = torch.where(torch.isfinite(moved), moved, guide)
+                guide = clamp_or_keep(optimizer.step(guide, score), guide, self.action_low, self.action_high)
             iterates.append(guide)
             iterate_costs.append(self._sequence_cost(x0, guide))
             path, path_costs = torch.stack(iterates), finite_costs(torch.stack(iterate_costs))  # [L+1, H, nu], [L+1]
@@ -122,13 +189,11 @@ class SVGMPPIPlanner(Planner):
             costs = rollout_costs(self.cost, rollout_states(self.dynamics, x0, samples), samples, x0)
             pull = (nominal - prior_mean) / sigma**2  # [H, nu]
             costs = costs + cfg.temperature * (1 - cfg.prior_weight) * torch.einsum("hu,khu->k", pull, noise)
-            weights = mppi_weights(costs, cfg.temperature)
-            new_plan = weighted_update(nominal, noise, samples, weights, cfg.update)
-            new_plan = clamp_actions(new_plan, self.action_low, self.action_high)
-            new_plan = torch.where(torch.isfinite(new_plan), new_plan, nominal)
+            weights, new_plan, next_nominal = mppi_update(  # MPPI's tail: weights, update, shift
+                nominal, noise, samples, costs, cfg.temperature, cfg.update, self.action_low, self.action_high
+            )
             action = new_plan[0].clone()
-            next_nominal = shift_plan(new_plan, fill)
-            next_guide = clamp_actions(shift_plan(guide, fill), self.action_low, self.action_high)
+            next_guide = clamp_actions(shift_plan(guide), self.action_low, self.action_high)
         diagnostics = PlanDiagnostics(samples=samples, noise=noise, costs=costs, weights=weights, plan=new_plan,
                                       extras={"guide": guide, "prior_mean": prior_mean, "sampling_sigma": sigma})
         return action, self._new_state(next_nominal, generator, plan_state.step + 1, diagnostics,
@@ -150,7 +215,7 @@ class SVGMPPIPlanner(Planner):
             return torch.tensordot(weights, noise, dims=1) / self.guide_sigma**2, costs[0]
         costs, grad = sequence_cost_gradient(self.gradient_model, self.cost, x0, guide[None], self.action_low,
                                              self.action_high)
-        return self._noisy(grad[0], generator).div_(-cfg.temperature), costs[0]
+        return add_gradient_noise(grad[0], cfg.gradient_noise_std, generator).div_(-cfg.temperature), costs[0]
 
     def _fitted_sigma(self, path: Tensor, path_costs: Tensor) -> Tensor:
         """Cost-weighted std of the guide's iterates per timestep, clamped to ``sigma_range`` × σ."""

@@ -1,13 +1,15 @@
-"""MPPI weights and the plan update (the paper's Eqs. 4 and 5)."""
+"""MPPI weights and the plan update (the paper's Eqs. 4 and 5), and :func:`mppi_update`, the tail of every
+MPPI-like control step (MPPI, SOPPI and SVG-MPPI): weights, update, clamp, non-finite guard and shift."""
 
 from __future__ import annotations
 
 import torch
 from torch import Tensor
 
+from soppi_gym.core.sampling import clamp_or_keep, shift_plan
 from soppi_gym.core.types import UpdateRule
 
-__all__ = ["finite_costs", "mppi_weights", "weighted_update"]
+__all__ = ["finite_costs", "mppi_update", "mppi_weights", "weighted_update"]
 
 
 def finite_costs(costs: Tensor) -> Tensor:
@@ -58,3 +60,33 @@ def weighted_update(
     if rule == "samples":
         return torch.tensordot(weights, samples, dims=1)
     raise ValueError(f"update must be 'noise' or 'samples', got {rule!r}")
+
+
+def mppi_update(
+    nominal: Tensor,
+    noise: Tensor,
+    samples: Tensor,
+    costs: Tensor,
+    temperature: float,
+    rule: UpdateRule,
+    low: Tensor | None,
+    high: Tensor | None,
+) -> tuple[Tensor, Tensor, Tensor]:
+    """The shared tail of an MPPI-like step: ``w`` (Eq. 5), ``u*`` (Eq. 4, by ``rule``) clamped into the bounds
+    with every non-finite entry kept at ``U``'s, and the warm start ``shift(u*)``.
+
+    Args:
+        nominal: U, shape [H, nu].
+        noise: the original noise ε, shape [K, H, nu].
+        samples: the actions rolled out v, shape [K, H, nu].
+        costs: S, shape [K].
+        temperature: λ > 0.
+        rule: the :data:`~soppi_gym.core.types.UpdateRule`.
+        low, high: action bounds [nu] or None.
+
+    Returns:
+        ``(weights [K], u* [H, nu], next nominal [H, nu])``: execute ``u*[0]``, plan next from the shifted plan.
+    """
+    weights = mppi_weights(costs, temperature)  # Eq. 5
+    plan = clamp_or_keep(weighted_update(nominal, noise, samples, weights, rule), nominal, low, high)  # Eq. 4
+    return weights, plan, shift_plan(plan)
