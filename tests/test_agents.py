@@ -188,7 +188,7 @@ def test_unknown_hyperparameter_and_missing_task(env):
 
 def test_agent_from_model_and_cost_without_env():
     agent = MPPIAgent(model=CartPoleDynamics(), cost=cartpole_swingup_cost(), num_samples=32, horizon=10,
-                      action_low=-10.0, action_high=10.0)
+                      noise_sigma=3.0, temperature=10.0, action_low=-10.0, action_high=10.0)
     action, _ = agent.predict(np.array([0.0, 0.0, math.pi, 0.0]))
     assert action.shape == (1,) and abs(action[0]) <= 10
 
@@ -208,7 +208,7 @@ class NaNForSomeSamples(CartPoleDynamics):
 def test_no_nan_or_out_of_bounds_actions(name, update):
     rule = {"update": update} if "update" in {f.name for f in dataclasses.fields(AGENTS[name].config_class)} else {}
     agent = make_agent(name, model=NaNForSomeSamples(), cost=cartpole_swingup_cost(), num_samples=64,
-                       horizon=10, noise_sigma=20.0, action_low=-3.0, action_high=2.0, **rule)
+                       horizon=10, noise_sigma=20.0, temperature=10.0, action_low=-3.0, action_high=2.0, **rule)
     for state in ([0.0, 0.0, math.pi, 0.0], [1e3, -1e3, 1e3, 1e4], [0.0, 0.0, 0.0, 0.0]):
         for _ in range(12):  # NaN could only reach the action through the warm-started plan
             action, _ = agent.predict(np.array(state))
@@ -229,8 +229,8 @@ def test_same_plan_state_twice_gives_the_same_action(agent_class, env, small):
 def test_svgd_step_without_repulsion_descends_the_one_step_cost():
     """A tiny bandwidth switches the kernel off: φ = -α ∇L / K, so every particle's cost goes down."""
     cost = cartpole_swingup_cost()
-    planner = SOPPIPlanner(SOPPIConfig(num_samples=32, horizon=10, dtype="float64", bandwidth=1e-8,
-                                       svgd_step_size=0.5, likelihood_scale=1.0, action_low=-10.0,
+    planner = SOPPIPlanner(SOPPIConfig(num_samples=32, horizon=10, noise_sigma=3.0, temperature=10.0, dtype="float64",
+                                       bandwidth=1e-8, svgd_step_size=0.5, likelihood_scale=1.0, action_low=-10.0,
                                        action_high=10.0), CartPoleDynamics(), cost)
     generator = torch.Generator().manual_seed(0)
     x = torch.randn(32, 4, generator=generator, dtype=torch.float64) + torch.tensor([0, 0, 2.0, 0])
@@ -288,7 +288,8 @@ def test_config_object_gets_the_env_bounds(env):
 
 
 def test_planner_checks_state_shape_and_runs_in_float64():
-    planner = MPPIPlanner(MPPIConfig(num_samples=16, horizon=5, dtype="float64"), CartPoleDynamics(),
+    planner = MPPIPlanner(MPPIConfig(num_samples=16, horizon=5, noise_sigma=3.0, temperature=10.0, dtype="float64"),
+                          CartPoleDynamics(),
                           cartpole_swingup_cost())
     action, state = planner.plan(torch.zeros(4), planner.initial_state())
     assert action.dtype == torch.float64 and state.nominal.shape == (5, 1)

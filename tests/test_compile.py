@@ -10,7 +10,8 @@ from soppi_gym.core.soppi import SOPPIPlanner
 from soppi_gym.envs.cartpole_swingup import cartpole_swingup_cost
 from soppi_gym.models import CartPoleDynamics
 
-CONFIG = {"num_samples": 32, "horizon": 6, "action_low": -10.0, "action_high": 10.0, "seed": 0}
+CONFIG = {"num_samples": 32, "horizon": 6, "noise_sigma": 3.0, "temperature": 10.0, "action_low": -10.0,
+          "action_high": 10.0, "seed": 0}
 
 
 def test_compiled_mppi_equals_eager_and_reports_its_compile_time():

@@ -63,8 +63,8 @@ def test_binned_direction_handles_equal_particles_and_rejects_bad_input():
 
 
 def test_soppi_with_the_binned_kernel_plans_like_the_exact_one():
-    config = {"num_samples": 1000, "horizon": 20, "dtype": "float64", "seed": 0, "action_low": -10.0,
-              "action_high": 10.0}
+    config = {"num_samples": 1000, "horizon": 20, "noise_sigma": 3.0, "temperature": 10.0, "dtype": "float64",
+              "seed": 0, "action_low": -10.0, "action_high": 10.0}
     x0 = torch.tensor([0.1, 0.5, 2.0, 1.0], dtype=torch.float64)
     actions = []
     for kernel in ("exact", "binned"):
@@ -76,8 +76,8 @@ def test_soppi_with_the_binned_kernel_plans_like_the_exact_one():
 
 
 def test_soppi_at_k_16384_runs_without_a_dense_kernel():
-    planner = SOPPIPlanner(SOPPIConfig(num_samples=16384, horizon=5, kernel="binned", action_low=-10.0,
-                                       action_high=10.0), CartPoleDynamics(), cartpole_swingup_cost())
+    planner = SOPPIPlanner(SOPPIConfig(num_samples=16384, horizon=5, noise_sigma=3.0, temperature=10.0, kernel="binned",
+                                       action_low=-10.0, action_high=10.0), CartPoleDynamics(), cartpole_swingup_cost())
     action, _ = planner.plan(torch.tensor([0.0, 0.0, 3.0, 0.0]), planner.initial_state())
     assert torch.isfinite(action).all() and planner.kernel_workspace(16384) is None  # no K×K buffer (1 GB)
 

@@ -96,7 +96,7 @@ def test_one_particle_reproduces_mppi_with_a_different_sigma_per_action_dim():
 
 def test_kernel_term_pushes_two_particles_apart_without_driving_term():
     config = SteinMPCConfig(num_samples=2, horizon=3, num_particles=2, iterations=1, prior_sigma=math.inf,
-                            step_size=0.1)
+                            step_size=0.1, noise_sigma=3.0, temperature=10.0)
     planner = SteinMPCPlanner(config, CartPoleDynamics(), cartpole_swingup_cost())
     state = planner.initial_state()
     state.nominal = torch.stack([torch.full((3, 1), -0.01), torch.full((3, 1), 0.01)])
@@ -114,7 +114,8 @@ def test_kernel_term_pushes_two_particles_apart_without_driving_term():
 @pytest.mark.parametrize("grad_mode", ["score", "autograd"])
 def test_actions_finite_and_bounded_when_every_cost_is_inf(grad_mode):
     agent = SteinMPCAgent(model=CartPoleDynamics(), cost=InfiniteCost(), num_samples=32, horizon=8,
-                          grad_mode=grad_mode, iterations=3, action_low=-2.0, action_high=1.0)
+                          noise_sigma=3.0, temperature=10.0, grad_mode=grad_mode, iterations=3, action_low=-2.0,
+                          action_high=1.0)
     for _ in range(4):
         action, _ = agent.predict(np.array([0.0, 0.0, math.pi, 0.0]))
         assert np.isfinite(action).all() and -2.0 <= action[0] <= 1.0
@@ -145,7 +146,8 @@ def test_seeded_determinism_and_diagnostics(grad_mode):
 
 def test_autograd_mode_descends_the_cost():
     config = SteinMPCConfig(num_samples=4, horizon=20, num_particles=1, iterations=30, prior_sigma=math.inf,
-                            grad_mode="autograd", step_size=0.5, action_low=-10.0, action_high=10.0)
+                            grad_mode="autograd", step_size=0.5, noise_sigma=3.0, temperature=10.0,
+                            action_low=-10.0, action_high=10.0)
     planner = SteinMPCPlanner(config, CartPoleDynamics(), cartpole_swingup_cost())
     x0 = torch.tensor([0.0, 0.0, 0.3, 0.0])
     _, state = planner.plan(x0, planner.initial_state())

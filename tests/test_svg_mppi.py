@@ -20,7 +20,7 @@ ENV_ID = "soppi_gym/CartPoleSwingUp-v0"
 @pytest.mark.parametrize("grad_mode", ["score", "autograd"])
 def test_guide_descends_and_sigma_is_fitted_within_its_range(grad_mode):
     config = SVGMPPIConfig(num_samples=64, horizon=20, guide_samples=64, guide_iterations=8, grad_mode=grad_mode,
-                           guide_step_size=None if grad_mode == "score" else 0.5, noise_sigma=2.0,
+                           guide_step_size=None if grad_mode == "score" else 0.5, noise_sigma=2.0, temperature=10.0,
                            action_low=-10.0, action_high=10.0, seed=0)
     planner = SVGMPPIPlanner(config, CartPoleDynamics(), cartpole_swingup_cost())
     x0 = torch.tensor([0.0, 0.0, 0.4, 0.0])
@@ -46,7 +46,7 @@ class ZeroCost:
 def test_prior_term_pulls_the_mppi_step_toward_the_nominal():
     """With a zero task cost only the prior term weighs the samples: E_w[ε] = (1 − α)(μ − U)."""
     config = SVGMPPIConfig(num_samples=20000, horizon=4, guide_samples=16, guide_iterations=3, noise_sigma=1.0,
-                           prior_weight=0.1, sigma_range=(0.3, 3.0), seed=0)
+                           temperature=10.0, prior_weight=0.1, sigma_range=(0.3, 3.0), seed=0)
     planner = SVGMPPIPlanner(config, CartPoleDynamics(), ZeroCost())
     state = planner.initial_state()
     # all iterates cost 0, so the nominal is the starting guide; it is near U = 0 so that the importance
@@ -59,7 +59,7 @@ def test_prior_term_pulls_the_mppi_step_toward_the_nominal():
 
 def test_sampling_sigma_is_the_cost_weighted_std_of_the_guide_path():
     config = SVGMPPIConfig(num_samples=32, horizon=6, guide_samples=32, guide_iterations=6, noise_sigma=1.0,
-                           sigma_range=(1e-6, 1e6), seed=1)
+                           temperature=10.0, sigma_range=(1e-6, 1e6), seed=1)
     planner = SVGMPPIPlanner(config, CartPoleDynamics(), cartpole_swingup_cost())
     x0 = torch.tensor([0.0, 0.0, 2.5, 0.0])
     recorded = []
@@ -82,8 +82,9 @@ def test_sampling_sigma_is_the_cost_weighted_std_of_the_guide_path():
 
 @pytest.mark.parametrize("grad_mode", ["score", "autograd"])
 def test_actions_finite_and_bounded_when_every_cost_is_inf(grad_mode):
-    agent = SVGMPPIAgent(model=CartPoleDynamics(), cost=InfiniteCost(), num_samples=32, horizon=8,
-                         guide_samples=16, guide_iterations=3, grad_mode=grad_mode, action_low=-2.0, action_high=1.0)
+    agent = SVGMPPIAgent(model=CartPoleDynamics(), cost=InfiniteCost(), num_samples=32, horizon=8, noise_sigma=3.0,
+                         temperature=10.0, guide_samples=16, guide_iterations=3, grad_mode=grad_mode, action_low=-2.0,
+                         action_high=1.0)
     for _ in range(4):
         action, _ = agent.predict(np.array([0.0, 0.0, math.pi, 0.0]))
         assert np.isfinite(action).all() and -2.0 <= action[0] <= 1.0

@@ -123,14 +123,18 @@ class PlannerConfig:
     results.
     """
 
-    num_samples: int = 500
-    """K, the number of sampled action sequences per control step."""
-    horizon: int = 80
-    """H, the number of timesteps each sequence is rolled out for."""
-    noise_sigma: float | tuple[float, ...] = 3.0
-    """σ, the standard deviation of the Gaussian action noise ε (one value, or one per action dim)."""
-    temperature: float = 10.0
-    """λ (>= 1e-30), the temperature of the weights ``w = softmax(-(S - min S) / λ)``."""
+    num_samples: int = 256
+    """K, the number of sampled action sequences per control step. Default 256: a moderate budget for one CPU
+    core, no task's tuning; a task's tuned value (:mod:`soppi_gym.envs.defaults`) replaces it."""
+    horizon: int = 32
+    """H, the number of timesteps each sequence is rolled out for. Default 32: a neutral middle, no task's
+    tuning (a good H covers the task's time scale, e.g. the cart-pole's 80 steps = 1.6 s)."""
+    noise_sigma: float | tuple[float, ...] = 1.0
+    """σ, the standard deviation of the Gaussian action noise ε (one value, or one per action dim). Default 1:
+    unit noise, to be scaled to the action range (the cart-pole's tuned σ is 3 N)."""
+    temperature: float = 1.0
+    """λ (>= 1e-30), the temperature of the weights ``w = softmax(-(S - min S) / λ)``. Default 1: costs weigh
+    as they are, to be scaled to the cost's spread (the cart-pole's tuned λ is 10)."""
     action_low: float | tuple[float, ...] | None = None
     """Lower action bound (scalar or per dim); samples and the plan are clamped to it. None: unbounded."""
     action_high: float | tuple[float, ...] | None = None
