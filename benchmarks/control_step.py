@@ -105,14 +105,14 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
         # time the kernel through this planner's own svgd_step: median + direction
         original_step = planner.svgd_step
 
-        def svgd_step(x, v, t):
+        def svgd_step(x, v, t, *rest):  # rest: the rollout's generator, term sums, workspace, refine
             import soppi_gym.core.soppi as soppi_module
 
             soppi_module.svgd_direction = timed(kernel_module.svgd_direction, "kernel")
             soppi_module.binned_svgd_direction = timed(kernel_module.binned_svgd_direction, "kernel")
             soppi_module.median_bandwidth = timed(kernel_module.median_bandwidth, "kernel")
             try:
-                return original_step(x, v, t)
+                return original_step(x, v, t, *rest)
             finally:
                 soppi_module.svgd_direction = kernel_module.svgd_direction
                 soppi_module.binned_svgd_direction = kernel_module.binned_svgd_direction

@@ -1,4 +1,11 @@
-"""The algorithms: pure torch, no Gymnasium or MuJoCo."""
+"""The algorithms: pure torch, no Gymnasium or MuJoCo.
+
+One module per planner, its config beside it: :mod:`~soppi_gym.core.mppi` (MPPI), :mod:`~soppi_gym.core.soppi`
+(SOPPI, Algorithm 1, derived from MPPI), :mod:`~soppi_gym.core.stein_mpc` and :mod:`~soppi_gym.core.svg_mppi`
+(the baselines). :mod:`~soppi_gym.core.planner` is the contract they share, :mod:`~soppi_gym.core.types` the
+protocols, base configs and plan state, :mod:`~soppi_gym.core.compiled` the ``compile=True`` execution; the
+shared maths are free functions (sampling, weighting, kernels, rollout, gradients, optim).
+"""
 
 from soppi_gym.core.gradients import AutogradGradient
 from soppi_gym.core.kernels import median_bandwidth, pairwise_sq_distances, rbf_kernel, svgd_direction

@@ -47,6 +47,8 @@ def compiling() -> Iterator[None]:
     the two messages inductor gives as intended (it leaves the binned kernel's complex FFT to aten, a warning;
     its C++ wrapper calls some aten ops through its proxy executor, a log line per op and program). Every
     setting is restored on exit."""
+    import torch._dynamo  # (loaded by torch.compile; imported here for a standalone use)
+
     inductor_log = logging.getLogger("torch._inductor.ir")
     level = inductor_log.level
     inductor_log.setLevel(logging.ERROR)

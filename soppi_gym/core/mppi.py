@@ -1,6 +1,6 @@
 """MPPI (Williams et al. 2016), the paper's baseline and SOPPI's skeleton.
 
-Per control step (the paper's Section III):
+Per control step:
 
     ε ~ N(0, σ²)                       [K, H, nu]
     v = clamp(U + ε)                   the samples
