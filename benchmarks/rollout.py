@@ -34,7 +34,8 @@ import torch
 
 from soppi_gym import MPPIAgent, SOPPIAgent
 from soppi_gym.envs.wrappers import MujocoSimulator
-from soppi_gym.models.learned import RecurrentDynamicsModel, collect_transitions, train_model
+from soppi_gym.experiments.collect import collect_transitions
+from soppi_gym.models.learned import RecurrentDynamicsModel, train_model
 from soppi_gym.models.mujoco_rollout import MujocoRollout, default_thread_count
 
 ENV_ID = "Walker2d-v5"

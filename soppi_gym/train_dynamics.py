@@ -26,15 +26,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from soppi_gym.agents.sb3 import SB3Agent
 from soppi_gym.experiments.app import make_env
+from soppi_gym.experiments.collect import collect_transitions
 from soppi_gym.experiments.results import write_json_atomic
-from soppi_gym.models.learned import (
-    RecurrentDynamicsModel,
-    Transitions,
-    collect_transitions,
-    one_step_errors,
-    split_episodes,
-    train_model,
-)
+from soppi_gym.models.learned import RecurrentDynamicsModel, Transitions, one_step_errors, split_episodes, train_model
 
 __all__ = ["main", "train"]
 

@@ -17,12 +17,12 @@ from soppi_gym.core.rollout import rollout_costs
 from soppi_gym.costs import InvertedPendulumCost, LocomotionCost, as_cost
 from soppi_gym.costs.walker import WalkerCost
 from soppi_gym.envs.mujoco_tasks import MUJOCO_COSTS
-from soppi_gym.envs.wrappers import MujocoSimulator
-from soppi_gym.models import CartPoleDynamics, MujocoDynamics, MujocoRollout
+from soppi_gym.envs.wrappers import MujocoSimulator, mujoco_dynamics
+from soppi_gym.experiments.collect import collect_transitions
+from soppi_gym.models import CartPoleDynamics, MujocoRollout
 from soppi_gym.models.learned import (
     RecurrentDynamicsModel,
     WeightsError,
-    collect_transitions,
     one_step_errors,
     split_episodes,
     train_model,
@@ -84,7 +84,7 @@ def test_rollout_states_equal_env_step_trajectories(env_id, nthread):
 def test_dynamics_rollout_and_steps_follow_the_simulator():
     env = _advanced("Walker2d-v5")
     simulator = MujocoSimulator(env)
-    dynamics = MujocoDynamics.from_env(env, nthread=2)
+    dynamics = mujoco_dynamics(env, nthread=2)
     dynamics.set_root(*simulator.physics_state())
     reference = MujocoRollout(simulator.model, simulator.frame_skip, 1)
     actions = _actions(env, K=4, H=10)
@@ -241,7 +241,7 @@ def test_finite_differences_point_into_the_action_box():
 def test_finite_difference_gradients_through_mujoco():
     env = _advanced("InvertedPendulum-v5", steps=3)
     simulator = MujocoSimulator(env)
-    dynamics = MujocoDynamics.from_env(env, nthread=1)
+    dynamics = mujoco_dynamics(env, nthread=1)
     dynamics.set_root(*simulator.physics_state())
     cost = soppi_gym.costs.inverted_pendulum_balance
     fd = FiniteDifferenceDynamics(dynamics, eps=1e-5, action_low=-3.0, action_high=3.0)
@@ -389,11 +389,11 @@ def test_inverted_pendulum_stays_up_for_the_whole_episode(agent_class, seed):
 def test_steps_continue_from_the_exact_state_when_gradients_step_in_between():
     env = _advanced("Walker2d-v5")
     simulator = MujocoSimulator(env)
-    dynamics = MujocoDynamics.from_env(env, nthread=1)
+    dynamics = mujoco_dynamics(env, nthread=1)
     dynamics.set_root(*simulator.physics_state())
     actions = torch.from_numpy(_actions(env, K=4, H=2))
-    expected = torch.from_numpy(dynamics.simulator.rollout(*simulator.physics_state()[:1], actions.numpy(),
-                                                           simulator.physics_state()[1]))
+    expected = torch.from_numpy(dynamics.mujoco_rollout.rollout(*simulator.physics_state()[:1], actions.numpy(),
+                                                                simulator.physics_state()[1]))
     x0 = torch.from_numpy(simulator.planning_state()).float().expand(4, -1)
     first = dynamics.step(x0, actions[:, 0])
     fd = FiniteDifferenceDynamics(dynamics, action_low=-1.0, action_high=1.0)

@@ -26,8 +26,9 @@ from soppi_gym.envs.panda_push import (
     PandaPushEnv,
     franka_assets_dir,
 )
+from soppi_gym.experiments.collect import collect_transitions
 from soppi_gym.experiments.push_metrics import distance_errors, push_metrics
-from soppi_gym.models.learned import RecurrentDynamicsModel, collect_transitions
+from soppi_gym.models.learned import RecurrentDynamicsModel
 
 
 @pytest.fixture(scope="module")

@@ -16,11 +16,11 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from soppi_gym.agents.reference import ReferenceTracker
-from soppi_gym.core.planner import Planner, check_plan_state
-from soppi_gym.core.types import Cost, Dynamics, PlanDiagnostics, PlannerConfig, PlanState
+from soppi_gym.agents.reference import ReferenceTracker, default_reference_path
+from soppi_gym.core import Cost, Dynamics, PlanDiagnostics, Planner, PlannerConfig, PlanState, check_plan_state
+from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.callable import as_cost
-from soppi_gym.envs.task import get_planning_task
+from soppi_gym.envs import get_planning_task  # (the package: importing it registers the MuJoCo task provider)
 from soppi_gym.envs.wrappers import real_array
 from soppi_gym.models.gradients import GRADIENT_SOURCES, resolve_gradient_model
 
@@ -110,10 +110,7 @@ class MPCAgent:
         self.observation_space = observation_space or getattr(env, "observation_space", None)
         self.action_space = action_space or getattr(env, "action_space", None)
         if config is None:
-            # a task's defaults apply where the planner has the field (e.g. SOPPI's step size)
-            names = {f.name for f in dataclasses.fields(self.config_class)}
-            defaults = {k: v for k, v in (task.hyperparameters if task else {}).items() if k in names}
-            config = self._make_config({**defaults, **hyperparameters})
+            config = self._make_config({**self._task_defaults(task, hyperparameters), **hyperparameters})
         elif hyperparameters:
             raise ValueError(
                 f"pass either config= or hyperparameter keywords, not both (got {sorted(hyperparameters)})"
@@ -124,37 +121,46 @@ class MPCAgent:
             config = dataclasses.replace(config, **self._box_bounds(config))
         self.config = config
         planner_kwargs = dict(planner_kwargs or {})
-        if self.uses_gradients(config) and "gradient_model" not in planner_kwargs:
+        if self.planner_class.config_uses_gradients(config) and "gradient_model" not in planner_kwargs:
             planner_kwargs["gradient_model"] = resolve_gradient_model(
                 gradients, self.model, config, env=env, weights=gradient_weights
             )
         elif isinstance(gradients, str) and gradients not in GRADIENT_SOURCES:
             raise ValueError(f"gradients must be one of {GRADIENT_SOURCES} or a model, got {gradients!r}")
         self.planner = self.planner_class(config, self.model, self.cost, **planner_kwargs)
+        if self.reference is not None:
+            self.reference.attach(self.planner)
         self._plan_states: list[PlanState] = []
 
     @staticmethod
-    def _make_reference(reference: Any, weight: float | None, task: Any, trust_pickle: bool = False) -> Any:
+    def _make_reference(reference: Any, weight: float | None, task: PlanningTask | None,
+                        trust_pickle: bool = False) -> ReferenceTracker | None:
+        """The reference tracker: ``reference`` (a policy, path or function), or the one the task names."""
         if reference is False or (isinstance(reference, str) and reference.lower() in ("none", "false")):
             return None
-        if reference is None:
-            if task is None or task.reference is None:
-                return None
-            return task.reference() if weight is None else task.reference(weight=weight)
         if task is not None and task.observation_from_state is not None:
             observation = task.observation_from_state
         else:
             def observation(x: torch.Tensor) -> torch.Tensor:
                 return x
+        if reference is None:
+            if task is None or task.reference is None:
+                return None
+            # the task's shipped reference: a pickle-free export, loaded only when the agent uses it
+            if weight is None:
+                weight = task.reference_weight
+            reference, trust_pickle = default_reference_path(task.reference), False
         return ReferenceTracker(reference, observation, 0.1 if weight is None else weight, trust_pickle=trust_pickle)
 
-    @staticmethod
-    def uses_gradients(config: PlannerConfig) -> bool:
-        """Whether a planner with this config takes cost gradients (SOPPI refining its samples, or a
-        baseline in ``grad_mode="autograd"``)."""
-        if hasattr(config, "svgd_steps"):
-            return config.svgd_steps > 0 and config.svgd_step_size > 0
-        return getattr(config, "grad_mode", None) == "autograd"
+    def _task_defaults(self, task: PlanningTask | None, given: dict[str, Any]) -> dict[str, Any]:
+        """The task's tuned values for this agent's config class, given the user's keywords."""
+        if task is None:
+            return {}
+        if callable(task.hyperparameters):
+            return dict(task.hyperparameters(self.config_class, given))
+        # a mapping: each entry applies where the planner has the field (e.g. SOPPI's step size)
+        names = {f.name for f in dataclasses.fields(self.config_class)}
+        return {k: v for k, v in task.hyperparameters.items() if k in names}
 
     def _make_config(self, values: dict[str, Any]) -> PlannerConfig:
         names = {f.name for f in dataclasses.fields(self.config_class)}
@@ -214,7 +220,7 @@ class MPCAgent:
             else:
                 x0 = np.asarray(self.state_from_observation(batch[i]), dtype=np.float64)
             if self.reference is not None:
-                plans[i] = self.reference.prepare(torch.from_numpy(x0), plans[i], self.model, self.cost)
+                plans[i] = self.reference.prepare(torch.from_numpy(x0), plans[i], self.model, self.cost, self.planner)
             action, plans[i] = self.planner.plan(torch.from_numpy(x0), plans[i])
             actions[i] = action.detach().cpu().numpy()
         if isinstance(self.action_space, spaces.Box):

@@ -5,11 +5,16 @@ from __future__ import annotations
 from typing import Any
 
 from soppi_gym.agents.base import MPCAgent
-from soppi_gym.core.mppi import MPPIPlanner
-from soppi_gym.core.soppi import SOPPIPlanner
-from soppi_gym.core.stein_mpc import SteinMPCPlanner
-from soppi_gym.core.svg_mppi import SVGMPPIPlanner
-from soppi_gym.core.types import MPPIConfig, SOPPIConfig, SteinMPCConfig, SVGMPPIConfig
+from soppi_gym.core import (
+    MPPIConfig,
+    MPPIPlanner,
+    SOPPIConfig,
+    SOPPIPlanner,
+    SteinMPCConfig,
+    SteinMPCPlanner,
+    SVGMPPIConfig,
+    SVGMPPIPlanner,
+)
 
 __all__ = ["AGENTS", "MPPIAgent", "SOPPIAgent", "SVGMPPIAgent", "SteinMPCAgent", "make_agent"]
 

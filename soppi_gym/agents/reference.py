@@ -13,7 +13,6 @@ shipped PPO gait by default (:func:`default_reference_path`, a pickle-free expor
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -25,7 +24,7 @@ from torch import Tensor
 
 from soppi_gym.agents.sb3 import SB3Agent
 from soppi_gym.agents.sb3_files import POLICY_FILE, is_safe_export
-from soppi_gym.core.types import Cost, Dynamics, PlanState
+from soppi_gym.core import Cost, Dynamics, Planner, PlanState
 
 __all__ = [
     "REFERENCE_DIR",
@@ -185,6 +184,8 @@ class ReferenceTracker:
     ``policy(x_{N−1})``, the reference's action at the state the nominal plan reaches at its next-to-last
     step. At an episode's first step the whole nominal plan starts from the reference's actions.
 
+    The plan is changed through the planner's own hooks (``nominal_plan``, ``warm_start``,
+    ``set_last_action``), so the tracker works with any planner without knowing how it stores its plan.
     Both rollouts are one batch of two trajectories through ``dynamics.step``, so a MuJoCo task's are exact
     simulator steps. Costs ``H`` model steps and ``2H`` policy calls per control step.
 
@@ -205,23 +206,38 @@ class ReferenceTracker:
         self.fill_last = bool(fill_last)
         self.warm_start = bool(warm_start)
         self.last_reference: Tensor | None = None
+        self.planner: Planner | None = None
+
+    def attach(self, planner: Planner) -> None:
+        """The planner whose plans :meth:`prepare` prepares by default (the agent attaches its own)."""
+        self.planner = planner
 
     def wrap_cost(self, cost: Cost) -> ReferenceTrackingCost:
         """The task cost with the tracking term (what the planner is built with)."""
         return ReferenceTrackingCost(cost, self.weight)
 
     def prepare(self, x0: Tensor, plan_state: PlanState, dynamics: Dynamics, cost: ReferenceTrackingCost,
-                ) -> PlanState:
-        """Set ``cost``'s reference for a plan from ``x0`` [nx] and return the plan state to plan with."""
-        nominal = plan_state.nominal
-        horizon, dtype = nominal.shape[-2], nominal.dtype
-        plan = nominal if nominal.dim() == 2 else nominal.mean(0)  # Stein MPC: the particles' mean
-        reference = torch.empty((horizon, plan.shape[-1]), dtype=dtype, device=nominal.device)
+                planner: Planner | None = None) -> PlanState:
+        """Set ``cost``'s reference for a plan from ``x0`` [nx] and return the plan state to plan with.
+
+        Args:
+            x0: the current state [nx].
+            plan_state: the plan the planner is about to plan from.
+            dynamics: the model both trajectories roll forward in.
+            cost: the tracking cost the planner was built with (:meth:`wrap_cost`).
+            planner: the planner that made ``plan_state`` (default: the attached one, see :meth:`attach`).
+        """
+        planner = planner if planner is not None else self.planner
+        if planner is None:
+            raise ValueError("ReferenceTracker.prepare needs the planner (pass planner= or attach() it first)")
+        plan = planner.nominal_plan(plan_state)  # [H, nu] (Stein MPC: the particles' mean)
+        horizon, dtype = plan.shape[0], plan.dtype
+        reference = torch.empty_like(plan)
         with torch.no_grad():
             x = x0.to(dtype).reshape(1, -1).expand(2, -1).clone()
             fill = None
             for t in range(horizon):
-                action = self.policy(self.observation(x)).to(dtype=dtype, device=nominal.device)
+                action = self.policy(self.observation(x)).to(dtype=dtype, device=plan.device)
                 reference[t] = action[0]
                 if t == horizon - 1:
                     fill = action[1]
@@ -229,12 +245,8 @@ class ReferenceTracker:
                 x = dynamics.step(x, torch.stack((action[0], plan[t])))
         cost.set_reference(reference)
         self.last_reference = reference
-        new_nominal = nominal.clone()
         if plan_state.step == 0 and self.warm_start:
-            new_nominal += reference  # (Stein MPC: shifts every particle; its spread is kept)
-        elif self.fill_last and fill is not None:
-            new_nominal[..., -1, :] = fill
-        carry = plan_state.carry
-        if plan_state.step == 0 and self.warm_start and "guide" in carry:
-            carry = {**carry, "guide": carry["guide"] + reference}
-        return dataclasses.replace(plan_state, nominal=new_nominal, carry=carry)
+            return planner.warm_start(plan_state, reference)
+        if self.fill_last and fill is not None:
+            return planner.set_last_action(plan_state, fill)
+        return plan_state

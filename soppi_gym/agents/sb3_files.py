@@ -6,7 +6,8 @@
   with ``torch.load(weights_only=True)``) and optionally ``vecnormalize.npz`` (the observation statistics,
   read with ``np.load(allow_pickle=False)``). Loading it runs no code from the files: the policy class and
   activation come from allow-lists (:data:`POLICY_CLASSES`, :data:`ACTIVATIONS`), the declared layer sizes
-  are checked against the tensors before the policy is built, and non-finite weights are refused.
+  are checked against the tensors before the policy is built, and non-finite weights are refused (the JSON
+  codec of ``policy.json`` is :mod:`soppi_gym.agents.sb3_json`).
 - **SB3's own files** (``model.zip`` from ``model.save``, ``*_vecnormalize.pkl`` from ``VecNormalize.save``).
   SB3 unpickles parts of both while loading, so a crafted file runs code: :class:`~soppi_gym.agents.sb3.SB3Agent`
   loads them only with ``trust_pickle=True`` (:func:`untrusted_file_error` says why and how).
@@ -14,9 +15,7 @@
 
 from __future__ import annotations
 
-import itertools
 import json
-import math
 import pickle
 import zipfile
 from collections.abc import Sequence
@@ -28,14 +27,19 @@ import stable_baselines3
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.torch_layers import FlattenExtractor
-from stable_baselines3.dqn.policies import DQNPolicy
-from stable_baselines3.sac.policies import SACPolicy
-from stable_baselines3.td3.policies import TD3Policy
-from torch import nn
 
+from soppi_gym.agents.sb3_json import (
+    ACTIVATIONS,
+    POLICY_CLASSES,
+    decode_policy_kwargs,
+    decode_space,
+    encode_policy_kwargs,
+    encode_space,
+    parameter_lower_bound,
+)
 from soppi_gym.models.learned import WeightsError, check_declared_shapes, check_state_dict, read_weights_file
 
 __all__ = [
@@ -73,45 +77,13 @@ WEIGHTS_FILE = "policy.pt"
 STATISTICS_FILE = "vecnormalize.npz"
 """The export's ``VecNormalize`` observation statistics (``np.load(allow_pickle=False)``)."""
 
-ACTIVATIONS: dict[str, type[nn.Module]] = {
-    cls.__name__: cls
-    for cls in (nn.Tanh, nn.ReLU, nn.ELU, nn.LeakyReLU, nn.GELU, nn.SiLU, nn.Sigmoid, nn.Softplus, nn.Mish, nn.SELU,
-                nn.Identity)
-}
-"""The activation functions an export may name (``policy_kwargs.activation_fn``)."""
-
-POLICY_CLASSES: dict[str, type[BasePolicy]] = {
-    "ActorCriticPolicy": ActorCriticPolicy, "SACPolicy": SACPolicy, "TD3Policy": TD3Policy, "DQNPolicy": DQNPolicy,
-}
-"""The SB3 policy classes (each algorithm's ``MlpPolicy``) an export may name."""
-
 _ALGORITHM_CLASSES: dict[str, type[BaseAlgorithm]] = {
     "a2c": stable_baselines3.A2C, "ddpg": stable_baselines3.DDPG, "dqn": stable_baselines3.DQN,
     "ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC, "td3": stable_baselines3.TD3,
 }
 _ALGORITHM_POLICY = {"a2c": "ActorCriticPolicy", "ppo": "ActorCriticPolicy", "sac": "SACPolicy",
                      "td3": "TD3Policy", "ddpg": "TD3Policy", "dqn": "DQNPolicy"}
-_BOOL, _OPTIONAL_BOOL, _FLOAT, _INT, _NET_ARCH, _ACTIVATION = "bool", "bool or null", "number", "int", "net_arch", "act"
-_POLICY_KWARGS = {  # each class's constructor arguments an export may set, and their kinds
-    "ActorCriticPolicy": {"net_arch": _NET_ARCH, "activation_fn": _ACTIVATION, "ortho_init": _BOOL, "use_sde": _BOOL,
-                          "log_std_init": _FLOAT, "full_std": _OPTIONAL_BOOL, "use_expln": _OPTIONAL_BOOL,
-                          "squash_output": _OPTIONAL_BOOL, "share_features_extractor": _BOOL,
-                          "normalize_images": _BOOL},
-    "SACPolicy": {"net_arch": _NET_ARCH, "activation_fn": _ACTIVATION, "use_sde": _BOOL, "log_std_init": _FLOAT,
-                  "use_expln": _BOOL, "clip_mean": _FLOAT, "n_critics": _INT, "share_features_extractor": _BOOL,
-                  "normalize_images": _BOOL},
-    "TD3Policy": {"net_arch": _NET_ARCH, "activation_fn": _ACTIVATION, "n_critics": _INT,
-                  "share_features_extractor": _BOOL, "normalize_images": _BOOL},
-    "DQNPolicy": {"net_arch": _NET_ARCH, "activation_fn": _ACTIVATION, "normalize_images": _BOOL},
-}
-_NET_ARCH_KEYS = {"ActorCriticPolicy": ("pi", "vf"), "SACPolicy": ("pi", "qf"), "TD3Policy": ("pi", "qf"),
-                  "DQNPolicy": ()}
-_DEFAULT_NET_ARCH = {"ActorCriticPolicy": [64, 64], "SACPolicy": [256, 256], "TD3Policy": [400, 300],
-                     "DQNPolicy": [64, 64]}
-_MAX_WIDTH, _MAX_LAYERS, _MAX_CRITICS, _MAX_SPACE_SIZE = 1 << 16, 64, 16, 1 << 20
 _MAX_JSON_BYTES, _MAX_STATISTICS_BYTES = 64 << 20, 64 << 20
-_FLOAT_DTYPES = ("float16", "float32", "float64")
-_BOX_DTYPES = (*_FLOAT_DTYPES, "int8", "int16", "int32", "int64", "uint8", "uint16", "uint32")
 
 
 class UntrustedFileError(ValueError):
@@ -170,140 +142,6 @@ def algorithm_from_zip(path: Path) -> str:
     raise ValueError(f"cannot tell the algorithm of {str(path)!r}; pass algo= (one of {list(SB3_ALGORITHMS)})")
 
 
-# -- JSON encoding of spaces and policy arguments -------------------------------------------------------------
-def _encode_numbers(values: np.ndarray) -> list[Any]:
-    """A float array as nested lists, infinities as the strings "inf" / "-inf" (strict JSON has none)."""
-    return [_encode_numbers(v) for v in values] if values.ndim else (
-        float(values) if math.isfinite(float(values)) else ("inf" if values > 0 else "-inf"))
-
-
-def _encode_space(space: Any, role: str) -> dict[str, Any]:
-    if isinstance(space, spaces.Box):
-        return {"type": "Box", "shape": list(space.shape), "dtype": str(space.dtype),
-                "low": _encode_numbers(space.low.astype(np.float64)),
-                "high": _encode_numbers(space.high.astype(np.float64))}
-    if isinstance(space, spaces.Discrete) and role == "action_space":
-        return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
-    raise ValueError(f"the pickle-free export supports a Box observation space and a Box or Discrete action space; "
-                     f"the policy's {role} is {space!r}")
-
-
-def _decode_bound(values: Any, shape: tuple[int, ...], where: str) -> np.ndarray:
-    flat: list[float] = []
-
-    def walk(item: Any) -> None:
-        if isinstance(item, list):
-            for element in item:
-                walk(element)
-        elif item in ("inf", "-inf"):
-            flat.append(math.inf if item == "inf" else -math.inf)
-        elif isinstance(item, (int, float)) and not isinstance(item, bool) and math.isfinite(item):
-            flat.append(float(item))
-        else:
-            raise ValueError(f"{where} must hold finite numbers or 'inf' / '-inf', got {item!r}")
-        if len(flat) > _MAX_SPACE_SIZE:
-            raise ValueError(f"{where} holds more than {_MAX_SPACE_SIZE} numbers")
-
-    walk(values)
-    if len(flat) != math.prod(shape):
-        raise ValueError(f"{where} holds {len(flat)} numbers, its shape {list(shape)} needs {math.prod(shape)}")
-    return np.asarray(flat, dtype=np.float64).reshape(shape)
-
-
-def _decode_space(data: Any, role: str, where: str) -> spaces.Space:
-    kind = data.get("type") if isinstance(data, dict) else None
-    if kind == "Box":
-        shape = data.get("shape")
-        if not (isinstance(shape, list) and 1 <= len(shape) <= 8
-                and all(isinstance(s, int) and not isinstance(s, bool) and s >= 1 for s in shape)
-                and math.prod(shape) <= _MAX_SPACE_SIZE):
-            raise ValueError(f"{where}: {role}.shape must be a list of 1 to 8 positive integers with at most "
-                             f"{_MAX_SPACE_SIZE} elements, got {shape!r}")
-        if data.get("dtype") not in _BOX_DTYPES:
-            raise ValueError(f"{where}: {role}.dtype must be one of {list(_BOX_DTYPES)}, got {data.get('dtype')!r}")
-        low = _decode_bound(data.get("low"), tuple(shape), f"{where}: {role}.low")
-        high = _decode_bound(data.get("high"), tuple(shape), f"{where}: {role}.high")
-        if np.any(low > high):
-            raise ValueError(f"{where}: {role}.low must be <= {role}.high")
-        dtype = np.dtype(data["dtype"])
-        if dtype.kind != "f" and not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
-            raise ValueError(f"{where}: {role}.low and high must be finite for dtype {dtype}")
-        return spaces.Box(low.astype(dtype), high.astype(dtype), tuple(shape), dtype=dtype)
-    if kind == "Discrete" and role == "action_space":
-        n, start = data.get("n"), data.get("start", 0)
-        if not (isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= _MAX_SPACE_SIZE
-                and isinstance(start, int)):
-            raise ValueError(f"{where}: {role}.n must be an integer in [1, {_MAX_SPACE_SIZE}], got {n!r}")
-        return spaces.Discrete(n, start=start)
-    expected = "'Box' or 'Discrete'" if role == "action_space" else "'Box'"
-    raise ValueError(f"{where}: {role}.type must be {expected}, got {kind!r}")
-
-
-def _check_widths(value: Any, where: str) -> list[int]:
-    if not (isinstance(value, list) and len(value) <= _MAX_LAYERS
-            and all(isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= _MAX_WIDTH for w in value)):
-        raise ValueError(f"{where} must be a list of at most {_MAX_LAYERS} integers in [1, {_MAX_WIDTH}], "
-                         f"got {value!r}")
-    return value
-
-
-def _decode_policy_kwargs(class_name: str, data: Any, where: str) -> dict[str, Any]:
-    allowed = _POLICY_KWARGS[class_name]
-    if not isinstance(data, dict):
-        raise ValueError(f"{where}: policy_kwargs must be a JSON object, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(allowed))
-    if unknown:
-        raise ValueError(f"{where}: policy_kwargs {unknown} are not accepted for {class_name}; "
-                         f"valid: {sorted(allowed)}")
-    kwargs: dict[str, Any] = {}
-    for key, value in data.items():
-        kind, name = allowed[key], f"{where}: policy_kwargs.{key}"
-        if kind == _ACTIVATION:
-            if value not in ACTIVATIONS:
-                raise ValueError(f"{name} must be one of {sorted(ACTIVATIONS)}, got {value!r}")
-            value = ACTIVATIONS[value]
-        elif kind == _NET_ARCH:
-            keys = _NET_ARCH_KEYS[class_name]
-            if isinstance(value, dict) and keys:
-                if not set(value) <= set(keys):
-                    raise ValueError(f"{name} may only have the keys {list(keys)}, got {sorted(value)}")
-                value = {k: _check_widths(v, f"{name}.{k}") for k, v in value.items()}
-            elif value is not None:
-                value = _check_widths(value, name)
-        elif kind in (_BOOL, _OPTIONAL_BOOL):
-            if not (isinstance(value, bool) or (kind == _OPTIONAL_BOOL and value is None)):
-                raise ValueError(f"{name} must be {kind}, got {value!r}")
-        elif kind == _INT:
-            if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= _MAX_CRITICS):
-                raise ValueError(f"{name} must be an integer in [1, {_MAX_CRITICS}], got {value!r}")
-        elif not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)):
-            raise ValueError(f"{name} must be a finite number, got {value!r}")
-        kwargs[key] = value
-    return kwargs
-
-
-def _parameter_lower_bound(class_name: str, kwargs: dict[str, Any], observation_space: spaces.Box,
-                           action_space: spaces.Space) -> int:
-    """A lower bound on the weights the declared policy has: the products of consecutive layer widths of its
-    actor and critic networks (so a small file cannot declare a large network)."""
-    arch = kwargs.get("net_arch")
-    arch = _DEFAULT_NET_ARCH[class_name] if arch is None else arch
-    actor_key, critic_key = (_NET_ARCH_KEYS[class_name] or ("pi", "qf"))
-    actor = arch.get(actor_key, []) if isinstance(arch, dict) else arch
-    critic = arch.get(critic_key, []) if isinstance(arch, dict) else arch
-    obs = math.prod(observation_space.shape)
-    out = int(action_space.n) if isinstance(action_space, spaces.Discrete) else math.prod(action_space.shape)
-
-    def weights(widths: list[int]) -> int:
-        return sum(a * b for a, b in itertools.pairwise(widths))
-
-    if class_name == "DQNPolicy":
-        return weights([obs, *actor, out])
-    if class_name == "ActorCriticPolicy":
-        return weights([obs, *actor, out]) + weights([obs, *critic, 1])
-    return weights([obs, *actor, out]) + int(kwargs.get("n_critics", 2)) * weights([obs + out, *critic, 1])
-
-
 def _no_learning(_progress: float) -> float:
     """The learning-rate schedule of a loaded policy (it is used for inference only)."""
     return 0.0
@@ -347,17 +185,17 @@ def load_safe_policy(path: str | Path, device: str | torch.device = "cpu") -> tu
     if algorithm is not None and _ALGORITHM_POLICY[algorithm] != class_name:
         raise ValueError(f"{description}: policy_class of {algorithm} must be {_ALGORITHM_POLICY[algorithm]!r}, "
                          f"got {class_name!r}")
-    observation_space = _decode_space(data.get("observation_space"), "observation_space", str(description))
-    action_space = _decode_space(data.get("action_space"), "action_space", str(description))
+    observation_space = decode_space(data.get("observation_space"), "observation_space", str(description))
+    action_space = decode_space(data.get("action_space"), "action_space", str(description))
     if class_name in ("SACPolicy", "TD3Policy") and not isinstance(action_space, spaces.Box):
         raise ValueError(f"{description}: {class_name} needs a Box action_space, got {action_space!r}")
     if class_name == "DQNPolicy" and not isinstance(action_space, spaces.Discrete):
         raise ValueError(f"{description}: DQNPolicy needs a Discrete action_space, got {action_space!r}")
-    kwargs = _decode_policy_kwargs(class_name, data.get("policy_kwargs", {}), str(description))
+    kwargs = decode_policy_kwargs(class_name, data.get("policy_kwargs", {}), str(description))
     weights_path = folder / WEIGHTS_FILE
     state_dict = check_state_dict(weights_path, read_weights_file(weights_path))
     held = sum(t.numel() for t in state_dict.values())
-    needed = _parameter_lower_bound(class_name, kwargs, observation_space, action_space)
+    needed = parameter_lower_bound(class_name, kwargs, observation_space, action_space)
     if needed > held:
         raise WeightsError(f"weights file {weights_path} does not fit {description}: its net_arch "
                            f"{kwargs.get('net_arch')!r} needs at least {needed} weights, the file holds {held}")
@@ -457,22 +295,12 @@ def export_safe(model: Any, out: str | Path, vecnormalize: Any = None, algo: str
     extractor_kwargs = parameters.get("features_extractor_kwargs")
     if extractor is not FlattenExtractor or extractor_kwargs:
         raise ValueError(f"model's policy must use FlattenExtractor without kwargs, got {extractor} {extractor_kwargs}")
-    kwargs: dict[str, Any] = {}
-    for key, kind in _POLICY_KWARGS[class_name].items():
-        value = parameters[key] if key in parameters else getattr(policy, key, None)
-        if value is None and kind != _OPTIONAL_BOOL:
-            continue
-        if kind == _ACTIVATION:
-            names = [name for name, cls in ACTIVATIONS.items() if cls is value]
-            if not names:
-                raise ValueError(f"model's activation_fn must be one of {sorted(ACTIVATIONS)}, got {value!r}")
-            value = names[0]
-        kwargs[key] = json.loads(json.dumps(value))
+    kwargs = encode_policy_kwargs(class_name, parameters, policy)
     data = {"format": SAFE_FORMAT, "algorithm": algo, "policy_class": class_name,
-            "observation_space": _encode_space(policy.observation_space, "observation_space"),
-            "action_space": _encode_space(policy.action_space, "action_space"),
+            "observation_space": encode_space(policy.observation_space, "observation_space"),
+            "action_space": encode_space(policy.action_space, "action_space"),
             "policy_kwargs": kwargs, "stable_baselines3_version": stable_baselines3.__version__}
-    _decode_policy_kwargs(class_name, kwargs, "the exported policy")  # what load will accept
+    decode_policy_kwargs(class_name, kwargs, "the exported policy")  # what load will accept
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     statistics = out / STATISTICS_FILE

@@ -13,7 +13,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from soppi_gym.core.types import Cost
+from soppi_gym.core import Cost
 
 __all__ = ["CallableCost", "as_cost"]
 

@@ -14,7 +14,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from soppi_gym.envs.walker import FlatTerrain, walker_feet_x
+from soppi_gym.models.walker import FlatTerrain, walker_feet_x
 
 __all__ = ["WalkerCost"]
 

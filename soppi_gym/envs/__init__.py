@@ -1,11 +1,27 @@
-"""Gymnasium envs (registered on import as ``soppi_gym/…-v0``) and the planning-task mechanism."""
+"""Gymnasium envs (registered on import as ``soppi_gym/…-v0``) and their planning tasks.
+
+Importing this package registers the envs with Gymnasium and the MuJoCo task provider with
+:func:`soppi_gym.core.task.register_task_provider` (any env whose ``unwrapped`` holds a MuJoCo model and
+data plans on simulator rollouts, :mod:`soppi_gym.envs.mujoco_tasks`).
+"""
 
 from gymnasium.envs.registration import register, registry
 
+from soppi_gym.core.task import PlanningTask, PlanningTaskProvider, get_planning_task, register_task_provider
 from soppi_gym.envs.cartpole_swingup import CartPoleSwingUpEnv, cartpole_swingup_cost
-from soppi_gym.envs.task import PlanningTask, PlanningTaskProvider, get_planning_task
+from soppi_gym.envs.mujoco_tasks import mujoco_planning_task
+from soppi_gym.envs.wrappers import is_mujoco_env, mujoco_dynamics
 
-__all__ = ["CartPoleSwingUpEnv", "PlanningTask", "PlanningTaskProvider", "cartpole_swingup_cost", "get_planning_task"]
+__all__ = [
+    "CartPoleSwingUpEnv",
+    "PlanningTask",
+    "PlanningTaskProvider",
+    "cartpole_swingup_cost",
+    "get_planning_task",
+    "mujoco_dynamics",
+]
+
+register_task_provider("mujoco", is_mujoco_env, mujoco_planning_task, "a MuJoCo env (env.unwrapped.model / .data)")
 
 if "soppi_gym/CartPoleSwingUp-v0" not in registry:
     register(

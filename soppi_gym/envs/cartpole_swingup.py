@@ -16,8 +16,8 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.quadratic import QuadraticCost
-from soppi_gym.envs.task import PlanningTask
 from soppi_gym.envs.wrappers import real_array
 from soppi_gym.models.cartpole import CartPoleDynamics, CartPoleParams
 

@@ -10,16 +10,19 @@ reward parameters (so ``gym.make("Hopper-v5", healthy_z_range=...)`` gets a matc
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from soppi_gym.core.types import Cost
+from soppi_gym.core import Cost
+from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.mujoco import InvertedPendulumCost, LocomotionCost
-from soppi_gym.envs.task import PlanningTask
+from soppi_gym.costs.walker import WalkerCost
 from soppi_gym.envs.wrappers import MujocoSimulator
 from soppi_gym.models.mujoco_rollout import MujocoDynamics
+from soppi_gym.models.walker import walker_observation
 
 __all__ = [
     "MUJOCO_COSTS",
@@ -63,8 +66,6 @@ def _locomotion_cost(env: Any) -> Cost:
 
 
 def _walker_cost(env: Any) -> Cost:
-    from soppi_gym.costs.walker import WalkerCost
-
     base = env.unwrapped
     return WalkerCost(
         dt=float(base.dt),
@@ -111,6 +112,7 @@ MUJOCO_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
     "Walker2dStairs": WALKER_HYPERPARAMETERS,
 }
 """Planner defaults by env name (the agent's keywords override them)."""
+
 
 
 class SimulatorStateReader:
@@ -173,21 +175,11 @@ SHIPPED_WALKER_DYNAMICS = Path(__file__).resolve().parent.parent / "assets" / "d
 
 def _add_walker_defaults(task: PlanningTask, env: Any) -> None:
     """The walker task: the shipped PPO gait as reference, learned gradients from the shipped model."""
-    from functools import partial
-
-    from soppi_gym.agents.reference import ReferenceTracker, default_reference_path
-    from soppi_gym.envs.walker import walker_observation
-
     base = env.unwrapped
     skipped = 1 if getattr(base, "_exclude_current_positions_from_observation", True) else 0
     task.observation_from_state = partial(walker_observation, nq=int(base.model.nq), skipped=skipped)
-    observation = task.observation_from_state
-
-    def shipped_reference(weight: float = WALKER_REFERENCE_WEIGHT) -> ReferenceTracker:
-        # loaded only when the agent uses the default (reference=None); the shipped reference is a pickle-free
-        # export (assets/reference/walker2d/policy.json), so it loads without trust_pickle
-        return ReferenceTracker(default_reference_path("walker2d"), observation, weight)
-
-    task.reference = shipped_reference
+    # the task names its reference; the agent loads it only when it uses the default (reference=None). The
+    # shipped reference is a pickle-free export (assets/reference/walker2d/policy.json): no trust_pickle needed
+    task.reference, task.reference_weight = "walker2d", WALKER_REFERENCE_WEIGHT
     if SHIPPED_WALKER_DYNAMICS.is_file():
         task.gradients, task.gradient_weights = "learned", str(SHIPPED_WALKER_DYNAMICS)

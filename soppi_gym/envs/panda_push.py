@@ -3,7 +3,8 @@
 ``soppi_gym/PandaPush-v0``. The scene is built with :class:`mujoco.MjSpec` around the Franka Panda model
 files shipped in the ``gymnasium-robotics`` package (read in place, never copied): a table, a block with a
 free joint, a green target marker without contacts, and a small capsule pusher added below the closed
-fingers. The arm carries gravity compensation and only the pusher touches the block.
+fingers. The arm carries gravity compensation and only the pusher touches the block
+(:mod:`soppi_gym.envs.panda_scene`).
 
 One env step is one push ``u = (p, φ, ℓ)``, executed by the arm:
 
@@ -17,7 +18,8 @@ to ``push_height``, pushes along the line by the approach distance plus ``ℓ ·
 upwards and lets the block settle. A Cartesian controller drives the real arm: each control tick
 (``control_substeps`` physics steps) it integrates damped-least-squares differential inverse kinematics
 of the pusher tip (position, and the tip pointing down; yaw is free) along the path on a kinematic copy of
-the arm, and sends the joint targets to the Panda's position actuators.
+the arm, and sends the joint targets to the Panda's position actuators
+(:class:`~soppi_gym.envs.panda_arm.PandaArmController`).
 
 State, observation and reward: the block pose ``[x, y, θ]`` (world frame, metres, radians; θ the yaw,
 starting in (−π, π] and continuous over the episode) is the planning state; the observation is
@@ -36,9 +38,7 @@ the ground truth executed each step.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import os
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -48,8 +48,12 @@ import numpy as np
 import torch
 from gymnasium import spaces, utils
 
+from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.push import push_cost
+from soppi_gym.envs.panda_arm import ARM_JOINTS, REACH, PandaArmController
+from soppi_gym.envs.panda_scene import BLOCK_HALF, build_push_spec, franka_assets_dir, yaw_of
 from soppi_gym.envs.wrappers import real_array
+from soppi_gym.models.learned import RecurrentDynamicsModel, WeightsError
 
 __all__ = [
     "PANDA_PUSH_HYPERPARAMETERS",
@@ -84,90 +88,9 @@ gave 10.1 / 8.7 / 12.4 mm. The gradient baselines' step sizes are in the Hydra h
 MPC's default 0.05 was the best of 0.01 / 0.05 / 0.2 (4.7 / 4.3 / 5.4 mm), SVG-MPPI's guide step 0.2 the
 best of the same three (8.5 / 5.4 / 3.6 mm)."""
 
-_BLOCK_HALF = 0.05
-REACH = (0.3, 0.78)
-"""The horizontal distances from the arm's base (m) its pusher reaches at push height, fingers down. A push
-whose start is outside this annulus is not executed (the block stays), and a push line is cut where it
-leaves it, so the arm cannot push back a block it overshot to the far side."""
 _WORKSPACE_X = (0.15, 1.05)
 _WORKSPACE_Y = 0.45
 _TIPPED = 0.5  # rad of tilt: the block fell over
-_HOME_TIP = np.array([0.4, 0.0, 0.25])
-_ARM_JOINTS = 7
-
-
-def franka_assets_dir() -> Path:
-    """The Franka Panda model folder of the installed ``gymnasium-robotics`` package (found without
-    importing it, which would register its envs and print warnings).
-
-    Raises:
-        ImportError: when ``gymnasium-robotics`` is not installed.
-    """
-    spec = importlib.util.find_spec("gymnasium_robotics")
-    if spec is None or not spec.submodule_search_locations:
-        raise ImportError(
-            "soppi_gym/PandaPush-v0 reads the Franka Panda model of the gymnasium-robotics package; "
-            "install it: pip install gymnasium-robotics"
-        )
-    folder = Path(spec.submodule_search_locations[0]) / "envs" / "assets" / "kitchen_franka" / "franka_assets"
-    if not (folder / "chain.xml").is_file():
-        raise ImportError(f"gymnasium-robotics is installed but has no Franka Panda model at {folder}")
-    return folder
-
-
-def build_push_spec(robot_base: tuple[float, float, float], block_mass: float, friction: float) -> mujoco.MjSpec:
-    """The scene as an :class:`mujoco.MjSpec`: the Panda (gymnasium-robotics' files, included in place)
-    on a table, a block, a target marker and a capsule pusher under the fingers."""
-    root = franka_assets_dir()
-    base = " ".join(f"{v:g}" for v in robot_base)
-    xml = f"""<mujoco model="panda_push">
-  <include file="{root / 'assets.xml'}"/>
-  <include file="{root / 'actuator.xml'}"/>
-  <visual><global offwidth="640" offheight="480"/></visual>
-  <worldbody>
-    <light pos="0.5 -0.5 2" dir="0 0.3 -1" diffuse="0.8 0.8 0.8"/>
-    <light pos="0.5 0.8 2" dir="0 -0.3 -1" diffuse="0.4 0.4 0.4"/>
-    <camera name="overview" pos="0.6 -0.95 0.85" xyaxes="1 0 0 0 0.62 0.78"/>
-    <camera name="top" pos="0.6 0 1.6" xyaxes="1 0 0 0 1 0"/>
-    <geom name="floor" type="plane" pos="0 0 -0.75" size="3 3 0.1" rgba="0.25 0.27 0.3 1" contype="0"
-          conaffinity="0"/>
-    <geom name="table" type="box" pos="0.55 0 -0.025" size="0.65 0.55 0.025" rgba="0.55 0.45 0.35 1"
-          friction="{friction:g} 0.005 0.0001" contype="1" conaffinity="1"/>
-    <geom name="table_leg" type="box" pos="0.55 0 -0.4" size="0.5 0.4 0.35" rgba="0.4 0.33 0.26 1" contype="0"
-          conaffinity="0"/>
-    <body name="robot" pos="{base}"><include file="{root / 'chain.xml'}"/></body>
-    <body name="block" pos="0.4 0 {_BLOCK_HALF}">
-      <freejoint name="block"/>
-      <geom name="block" type="box" size="{_BLOCK_HALF} {_BLOCK_HALF} {_BLOCK_HALF}" mass="{block_mass:g}"
-            rgba="0.95 0.95 0.95 1" friction="{friction:g} 0.005 0.0001" contype="3" conaffinity="3"/>
-      <site name="block_edge" pos="-{_BLOCK_HALF} 0 {_BLOCK_HALF}" size="0.004" rgba="0.9 0.2 0.2 1"/>
-    </body>
-    <body name="target" mocap="true" pos="0.8 0 0.0005">
-      <geom name="target" type="box" size="{_BLOCK_HALF} {_BLOCK_HALF} 0.0005" rgba="0.2 0.8 0.3 0.6" contype="0"
-            conaffinity="0"/>
-    </body>
-  </worldbody>
-</mujoco>"""
-    spec = mujoco.MjSpec.from_string(xml)
-    for mesh in spec.meshes:  # the include resolves mesh files against franka_assets/, not its meshdir
-        mesh.file = str(root / "meshes" / os.path.relpath(mesh.file, root))
-    for geom in spec.geoms:  # only the pusher (added below) touches the block; the arm touches nothing
-        if geom.name not in ("table", "block"):
-            geom.contype, geom.conaffinity = 0, 0
-    for body in spec.bodies:
-        if body.name.startswith("panda0_"):
-            body.gravcomp = 1.0
-    hand = spec.body("panda0_link7")
-    hand.add_geom(name="pusher", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.01, 0.015, 0],
-                  pos=[0, 0, 0.22], rgba=[0.9, 0.4, 0.1, 1], contype=2, conaffinity=2,
-                  friction=[friction, 0.005, 0.0001], mass=0.01)
-    hand.add_site(name="pusher_tip", pos=[0, 0, 0.235], size=[0.005, 0, 0])
-    return spec
-
-
-def _yaw(quaternion: np.ndarray) -> float:
-    w, x, y, z = quaternion
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 class PandaPushEnv(gym.Env, utils.EzPickle):
@@ -253,25 +176,14 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
                               angle_weight=self.angle_weight)
         self.render_mode, self.width, self.height, self.camera_name = render_mode, width, height, camera_name
 
-        self._base = np.asarray(robot_base, dtype=np.float64)
         self.model = build_push_spec(tuple(robot_base), float(block_mass), float(friction)).compile()
         self.data = mujoco.MjData(self.model)
-        self._kinematic = mujoco.MjData(self.model)  # the controller's copy of the arm (kinematics only)
-        self._tip = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "pusher_tip")
+        self.arm = PandaArmController(self.model, self.data, control_substeps, np.asarray(robot_base))
         joint = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "block")
         self._block_qpos = int(self.model.jnt_qposadr[joint])
         self._block_dof = int(self.model.jnt_dofadr[joint])
         self._target_mocap = int(self.model.body_mocapid[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY,
                                                                             "target")])
-        self._arm_low = self.model.jnt_range[:_ARM_JOINTS, 0].copy()
-        self._arm_high = self.model.jnt_range[:_ARM_JOINTS, 1].copy()
-        self._jacp = np.zeros((3, self.model.nv))
-        self._jacr = np.zeros((3, self.model.nv))
-        self._home = self._solve_home()
-        kp = self.model.actuator_gainprm[:_ARM_JOINTS, 0]
-        self._servo_lag = self.model.dof_damping[:_ARM_JOINTS] / kp
-        force_limit = self.model.actuator_forcerange[:_ARM_JOINTS, 1]
-        self._joint_speed_limit = 0.7 * force_limit / self.model.dof_damping[:_ARM_JOINTS]
         self._renderer: Any = None
 
         self.action_space = spaces.Box(PUSH_ACTION_LOW, PUSH_ACTION_HIGH, dtype=np.float32)
@@ -286,108 +198,16 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
             raise ValueError(f"{name} must be three finite numbers (x, y, θ), got {value!r}")
         return pose
 
-    # -- the arm -----------------------------------------------------------------------------------------
-    def _ik_step(self, q: np.ndarray, tip_target: np.ndarray, gain: float = 1.0) -> np.ndarray:
-        """One damped-least-squares step of the arm joints ``q`` [7] towards the tip at ``tip_target``
-        pointing down (position and the tip axis; yaw free), with a pull towards the home posture in the
-        null space."""
-        data = self._kinematic
-        data.qpos[:_ARM_JOINTS] = q
-        mujoco.mj_kinematics(self.model, data)
-        mujoco.mj_comPos(self.model, data)
-        mujoco.mj_jacSite(self.model, data, self._jacp, self._jacr, self._tip)
-        frame = data.site_xmat[self._tip].reshape(3, 3)
-        e1, e2, axis = frame[:, 0], frame[:, 1], frame[:, 2]  # the tip's z axis should point down
-        rotation_error = np.cross(axis, np.array([0.0, 0.0, -1.0]))
-        J = np.vstack([self._jacp[:, :_ARM_JOINTS], e1 @ self._jacr[:, :_ARM_JOINTS],
-                       e2 @ self._jacr[:, :_ARM_JOINTS]])
-        error = np.concatenate([tip_target - data.site_xpos[self._tip],
-                                [e1 @ rotation_error, e2 @ rotation_error]])
-        size = np.linalg.norm(error[:3])
-        if size > 0.05:  # far or unreachable targets: bounded steps, so the arm stretches out instead of flailing
-            error[:3] *= 0.05 / size
-        damping = 1e-3
-        JJt = J @ J.T + damping * np.eye(5)
-        step = J.T @ np.linalg.solve(JJt, gain * error)
-        if self._home is not None:
-            null = np.eye(_ARM_JOINTS) - J.T @ np.linalg.solve(JJt, J)
-            step = step + null @ (0.05 * (self._home - q))
-        return np.clip(q + step, self._arm_low, self._arm_high)
-
-    def _solve_home(self) -> np.ndarray:
-        self._home = None
-        q = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 0.4, 0.0])  # a bent, fingers-down guess for this chain
-        q = np.clip(q, self._arm_low + 1e-3, self._arm_high - 1e-3)
-        for _ in range(300):
-            q = self._ik_step(q, _HOME_TIP, gain=0.5)
-        return q
-
     def tip_position(self) -> np.ndarray:
         """The pusher tip's position in the world (m)."""
-        return self.data.site_xpos[self._tip].copy()
-
-    def _move(self, goal: np.ndarray, speed: float) -> None:
-        """Drive the tip along a straight line to ``goal`` at up to ``speed`` (smooth start and stop), slower
-        where a joint would exceed the speed its servo sustains (the Panda model's joint damping times that
-        speed must stay under the actuator's force limit; near full reach the elbow would otherwise lag)."""
-        dt = self.model.opt.timestep * self.control_substeps
-        start = self._command_tip.copy()
-        distance = float(np.linalg.norm(goal - start))
-        nominal = 1.0 / max(1, math.ceil(distance / (speed * dt)))  # progress per tick at full speed
-        progress = 0.0
-        while progress < 1.0:
-            step = min(nominal, 1.0 - progress)
-            candidate = self._ik_step(self._command_q, self._on_line(start, goal, progress + step))
-            ratio = float(np.max(np.abs(candidate - self._command_q) / dt / self._joint_speed_limit))
-            if ratio > 1.0:
-                step /= ratio
-                candidate = self._ik_step(self._command_q, self._on_line(start, goal, progress + step))
-            progress += step
-            self._apply(candidate)
-        self._command_tip = goal.copy()
-
-    @staticmethod
-    def _on_line(start: np.ndarray, goal: np.ndarray, progress: float) -> np.ndarray:
-        s = min(progress, 1.0)
-        return start + s * s * (3 - 2 * s) * (goal - start)
-
-    def _reachable(self, point: np.ndarray) -> bool:
-        radius = float(np.linalg.norm(point - self._base[:2]))
-        return REACH[0] <= radius <= REACH[1]
-
-    def _reachable_end(self, start: np.ndarray, direction: np.ndarray, length: float) -> tuple[np.ndarray, bool]:
-        """The end of the push line from ``start`` along ``direction``: ``length`` metres, or as far as the
-        pusher reaches without leaving the reachable annulus; and whether it was cut."""
-        steps = np.linspace(0.0, length, 201)
-        points = start[None] + steps[:, None] * direction[None]
-        radii = np.linalg.norm(points - self._base[None, :2], axis=1)
-        outside = np.nonzero((radii < REACH[0]) | (radii > REACH[1]))[0]
-        if not len(outside):
-            return points[-1], False
-        return points[max(outside[0] - 1, 0)], True
-
-    def _track(self, tip: np.ndarray) -> None:
-        self._apply(self._ik_step(self._command_q, tip))
-
-    def _apply(self, command: np.ndarray) -> None:
-        """Send the joint targets ``command`` and step the physics for one control tick."""
-        velocity = (command - self._command_q) / (self.model.opt.timestep * self.control_substeps)
-        self._command_q = command
-        # position servos with joint damping d lag a moving target by (d / kp)·q̇: lead the target by as much
-        self.data.ctrl[:_ARM_JOINTS] = command + self._servo_lag * velocity
-        mujoco.mj_step(self.model, self.data, nstep=self.control_substeps)
-
-    def _hold(self, seconds: float) -> None:
-        ticks = math.ceil(seconds / (self.model.opt.timestep * self.control_substeps))
-        for _ in range(ticks):
-            self._track(self._command_tip)
+        return self.arm.tip_position()
 
     # -- the block ---------------------------------------------------------------------------------------
     def block_pose(self) -> np.ndarray:
         """The block pose ``[x, y, θ]`` (world frame; θ the yaw, continuous over the episode: it starts in
         (−π, π] and then changes by each push's rotation, never jumping by 2π)."""
         q = self.data.qpos[self._block_qpos : self._block_qpos + 7]
-        yaw = _yaw(q[3:7])
+        yaw = yaw_of(q[3:7])
         theta = self._theta + (yaw - self._theta + math.pi) % (2 * math.pi) - math.pi
         return np.array([q[0], q[1], theta])
 
@@ -403,7 +223,7 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
 
     def _set_block(self, pose: np.ndarray) -> None:
         a = self._block_qpos
-        self.data.qpos[a : a + 3] = [pose[0], pose[1], _BLOCK_HALF]
+        self.data.qpos[a : a + 3] = [pose[0], pose[1], BLOCK_HALF]
         self.data.qpos[a + 3 : a + 7] = [math.cos(pose[2] / 2), 0.0, 0.0, math.sin(pose[2] / 2)]
         self.data.qvel[self._block_dof : self._block_dof + 6] = 0.0
 
@@ -413,7 +233,7 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         x, y, theta = self.block_pose()
         p, phi = float(action[0]), float(action[1])
         c, s = math.cos(theta), math.sin(theta)
-        local = np.array([-_BLOCK_HALF - 0.011, p * _BLOCK_HALF])  # pusher radius plus a millimetre of clearance
+        local = np.array([-BLOCK_HALF - 0.011, p * BLOCK_HALF])  # pusher radius plus a millimetre of clearance
         contact = np.array([x + c * local[0] - s * local[1], y + s * local[0] + c * local[1]])
         direction = np.array([math.cos(theta + phi), math.sin(theta + phi)])
         return contact, direction
@@ -439,15 +259,14 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
             pose = self.np_random.uniform([0.3, -0.2, -math.pi / 3], [0.85, 0.2, math.pi / 3])
         else:
             pose = self.start + self.np_random.uniform(-1, 1, 3) * self.start_noise
-        self.data.qpos[:_ARM_JOINTS] = self._home
-        self.data.ctrl[:_ARM_JOINTS] = self._home
+        self.data.qpos[:ARM_JOINTS] = self.arm.home
+        self.data.ctrl[:ARM_JOINTS] = self.arm.home
         self._theta = (float(pose[2]) + math.pi) % (2 * math.pi) - math.pi
         self._set_block(pose)
         self.data.mocap_pos[self._target_mocap] = [self.target[0], self.target[1], 0.0005]
         self.data.mocap_quat[self._target_mocap] = [math.cos(self.target[2] / 2), 0, 0, math.sin(self.target[2] / 2)]
         mujoco.mj_forward(self.model, self.data)
-        self._command_q = self._home.copy()
-        self._command_tip = self.tip_position()
+        self.arm.reset()
         self.pushes = 0
         return self._observation(), {"block_pose": self.block_pose(), "cost": self.push_cost(self.block_pose())}
 
@@ -462,17 +281,17 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
         clipped = bool(np.any(applied != requested))
         contact, direction = self.push_line(applied)
         start = contact - self.approach_distance * direction
-        reachable = self._reachable(start)
+        reachable = self.arm.reachable(start)
         reach_limited = not reachable
         if reachable:  # otherwise the arm cannot start this push: it stays put and the block does not move
-            end, reach_limited = self._reachable_end(
+            end, reach_limited = self.arm.reachable_end(
                 start, direction, self.approach_distance + applied[2] * self.max_push_length)
             above = 0.16
-            self._move(np.array([*start, above]), self.move_speed)
-            self._move(np.array([*start, self.push_height]), self.move_speed / 2)
-            self._move(np.array([*end, self.push_height]), self.push_speed)
-            self._move(np.array([*end, above]), self.move_speed / 2)
-            self._hold(self.settle_time)
+            self.arm.move(np.array([*start, above]), self.move_speed)
+            self.arm.move(np.array([*start, self.push_height]), self.move_speed / 2)
+            self.arm.move(np.array([*end, self.push_height]), self.push_speed)
+            self.arm.move(np.array([*end, above]), self.move_speed / 2)
+            self.arm.hold(self.settle_time)
         self.pushes += 1
         pose = self.block_pose()
         self._theta = pose[2]
@@ -503,11 +322,8 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
             self._renderer = None
 
     # -- planning -----------------------------------------------------------------------------------------
-    def planning_task(self) -> Any:
+    def planning_task(self) -> PlanningTask:
         """Plan with the shipped learned push model (rollouts and gradients) and the push cost."""
-        from soppi_gym.envs.task import PlanningTask
-        from soppi_gym.models.learned import RecurrentDynamicsModel, WeightsError
-
         try:
             model = RecurrentDynamicsModel.load(SHIPPED_PUSH_DYNAMICS, nx=3, nu=3, env_id="soppi_gym/PandaPush-v0")
         except WeightsError as error:

@@ -27,10 +27,10 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from soppi_gym.models.mujoco_rollout import FULLPHYSICS, MujocoRollout, state_size
+from soppi_gym.models.mujoco_rollout import FULLPHYSICS, MujocoDynamics, MujocoRollout, state_size
 
 __all__ = ["CloneableState", "MujocoSimulator", "PlannableEnv", "is_mujoco_env", "make_plannable",
-           "planning_state_reader", "real_array"]
+           "mujoco_dynamics", "planning_state_reader", "real_array"]
 
 INTEGRATION = int(mujoco.mjtState.mjSTATE_INTEGRATION)
 
@@ -190,6 +190,17 @@ class MujocoSimulator:
         """The planning state ``x = [qpos, qvel, act]`` [nx] (a copy)."""
         data = self.data
         return np.concatenate((data.qpos, data.qvel, data.act))
+
+
+def mujoco_dynamics(env: Any, nthread: int | None = None) -> MujocoDynamics:
+    """The :class:`~soppi_gym.models.mujoco_rollout.MujocoDynamics` of a Gymnasium MuJoCo env (its
+    ``env.unwrapped.model`` and ``frame_skip``; a DummyVecEnv's first env).
+
+    Raises:
+        TypeError: when the env has no MuJoCo model and data.
+    """
+    simulator = MujocoSimulator(env)
+    return MujocoDynamics(simulator.model, simulator.frame_skip, nthread)
 
 
 class PlannableEnv(gym.Wrapper):

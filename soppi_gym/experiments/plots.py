@@ -16,9 +16,9 @@ __all__ = ["plot_cartpole_episodes"]
 
 def plot_cartpole_episodes(episodes: Mapping[str, EpisodeResult], path: str | Path) -> Path:
     """Write a PNG with θ(t) (wrapped, with the 10 % band) and x(t) for each named episode."""
-    import matplotlib
+    import matplotlib  # deferred: slow to import, and only the figures need it
 
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")  # headless; the backend must be chosen before pyplot is imported
     import matplotlib.pyplot as plt
 
     path = Path(path)

@@ -14,7 +14,11 @@ import os
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
+
+from soppi_gym.experiments.app import make_env
+from soppi_gym.experiments.results import load_result
 
 __all__ = ["main", "render_states", "replay_pushes", "save_strip"]
 
@@ -26,11 +30,7 @@ def render_states(env_config: dict[str, Any], states: np.ndarray, indices: list[
     ``camera`` names a camera of the model (Walker2d's ``"track"`` follows the torso; Gymnasium's default
     free camera stays put when the state is set directly); a model without it uses the env's default.
     """
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
-
-    from soppi_gym.experiments.app import make_env
-
+    os.environ.setdefault("MUJOCO_GL", "egl")  # read when the env's renderer starts
     kwargs = {**(env_config.get("kwargs") or {}), "render_mode": "rgb_array", "width": width, "height": height}
     try:
         env = make_env({**env_config, "kwargs": {"camera_name": camera, **kwargs} if camera else kwargs})
@@ -53,9 +53,7 @@ def replay_pushes(env_config: dict[str, Any], seed: int, actions: np.ndarray, in
                   width: int = 320, height: int = 240) -> tuple[list[np.ndarray], np.ndarray]:
     """Frames after push ``i`` for each ``i`` in ``indices`` (0: the start) of the pushing env replaying
     ``actions`` [N, 3] from ``reset(seed=seed)``, and the replayed block poses [N + 1, 3]."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    from soppi_gym.experiments.app import make_env
-
+    os.environ.setdefault("MUJOCO_GL", "egl")  # read when the env's renderer starts
     kwargs = {**(env_config.get("kwargs") or {}), "render_mode": "rgb_array", "width": width, "height": height}
     env = make_env({**env_config, "kwargs": kwargs})
     env.reset(seed=seed)
@@ -73,9 +71,9 @@ def replay_pushes(env_config: dict[str, Any], seed: int, actions: np.ndarray, in
 
 def save_strip(frames: list[np.ndarray], captions: list[str], path: str | Path, title: str = "") -> Path:
     """The frames side by side, each with its caption (matplotlib PNG)."""
-    import matplotlib
+    import matplotlib  # deferred: slow to import, and only the figures need it
 
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")  # headless; the backend must be chosen before pyplot is imported
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(frames), figsize=(2.2 * len(frames), 2.2), squeeze=False)
@@ -95,8 +93,6 @@ def save_strip(frames: list[np.ndarray], captions: list[str], path: str | Path, 
 
 def main(argv: list[str] | None = None) -> Path:
     """CLI: ``RESULT.json [--out PATH] [--frames N] [--until SECONDS]``."""
-    from soppi_gym.experiments.results import load_result
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("result", help="a run's result.json (a MuJoCo env)")
     parser.add_argument("--out", default=None, help="the PNG (default: strip.png next to the result)")

@@ -171,7 +171,7 @@ def _row_order(row: Row) -> tuple:
 
 def welch_less(a: Sequence[float], b: Sequence[float]) -> float:
     """One-tailed Welch p-value for mean(a) < mean(b); NaN with fewer than two values on a side."""
-    from scipy import stats
+    from scipy import stats  # deferred: slow to import, and only the report's tests of significance need it
 
     if len(a) < 2 or len(b) < 2:
         return math.nan
@@ -180,7 +180,7 @@ def welch_less(a: Sequence[float], b: Sequence[float]) -> float:
 
 def paired_less(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, int]:
     """Paired t-test over the seeds both have: ``(mean difference a − b, one-tailed p for a < b, n)``."""
-    from scipy import stats
+    from scipy import stats  # deferred: slow to import, and only the report's tests of significance need it
 
     common = sorted(set(a) & set(b))
     if len(common) < 2:

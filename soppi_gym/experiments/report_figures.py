@@ -27,9 +27,9 @@ _VS_K_METRICS = ("mse_theta", "ts_theta_5", "ts_theta_10", "mse_x", "return", "w
 
 
 def _pyplot() -> Any:
-    import matplotlib
+    import matplotlib  # deferred: slow to import, and only the figures need it
 
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")  # headless; the backend must be chosen before pyplot is imported
     import matplotlib.pyplot as plt
 
     return plt
@@ -168,7 +168,7 @@ def _family(row: Any) -> str:
 def plot_metric_vs_samples(rows: Sequence[Any], path: Path) -> Path | None:
     """Each metric against K per planner family (agent, update rule, H), mean and 95 % t-interval.
     None unless some family has runs at two or more K."""
-    from scipy import stats
+    from scipy import stats  # deferred: slow to import, and only the intervals need it
 
     families: dict[str, list[Any]] = defaultdict(list)
     for row in rows:

@@ -9,6 +9,8 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from soppi_gym.envs.wrappers import planning_state_reader
+
 __all__ = ["EpisodeResult", "run_episode"]
 
 
@@ -39,8 +41,6 @@ class EpisodeResult:
 
 
 def _true_state(env: Any, observation: np.ndarray) -> np.ndarray:
-    from soppi_gym.envs.wrappers import planning_state_reader
-
     read = planning_state_reader(env)  # the env's own planning state, or MuJoCo's, not the (partial) observation
     if read is not None:
         return np.array(read(), dtype=np.float64)

@@ -15,8 +15,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from soppi_gym.core import Dynamics, PlannerConfig
 from soppi_gym.core.gradients import FiniteDifferenceDynamics, SurrogateGradientDynamics
-from soppi_gym.core.types import Dynamics, PlannerConfig
+from soppi_gym.models.learned import RecurrentDynamicsModel
 
 __all__ = ["GRADIENT_SOURCES", "resolve_gradient_model"]
 
@@ -72,8 +73,6 @@ def resolve_gradient_model(
     if gradients == "finite_difference":
         return FiniteDifferenceDynamics(model, finite_difference_eps, config.action_low, config.action_high)
     if gradients == "learned":
-        from soppi_gym.models.learned import RecurrentDynamicsModel
-
         if weights is None:
             raise ValueError(
                 "gradients='learned' needs gradient_weights= (a file from python -m soppi_gym.train_dynamics env=...)"

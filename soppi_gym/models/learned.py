@@ -7,15 +7,15 @@ normalised by the training data's statistics (stored with the weights). It is tr
 ``history`` pairs, so it also predicts from the current pair alone, which is how the planners call it
 (``step(x, u)``: the MuJoCo state ``[qpos, qvel]`` is Markov, the history only helps the fit).
 
-:func:`collect_transitions` records episodes from a simulator, :func:`train_model` fits the model and
-reports the held-out one-step error against the zero-change baseline ``x_{t+1} = x_t``, and
+:func:`~soppi_gym.experiments.collect.collect_transitions` records episodes from a simulator,
+:func:`train_model` fits the model and reports the held-out one-step error against the zero-change baseline
+``x_{t+1} = x_t``, and
 :meth:`RecurrentDynamicsModel.save` / :meth:`~RecurrentDynamicsModel.load` write a small file that loads
 with ``torch.load(weights_only=True)``.
 """
 
 from __future__ import annotations
 
-import math
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 from torch import Tensor, nn
+from tqdm import tqdm
 
 __all__ = [
     "MAX_EXPANSION",
@@ -34,7 +35,6 @@ __all__ = [
     "WeightsError",
     "check_declared_shapes",
     "check_state_dict",
-    "collect_transitions",
     "one_step_errors",
     "read_weights_file",
     "split_episodes",
@@ -276,72 +276,6 @@ def _check_metadata(path: Path, meta: dict[str, Any]) -> None:
                            f"got {meta['env_id']!r}")
 
 
-# -- data ------------------------------------------------------------------------------------------------
-def collect_transitions(
-    env: Any,
-    num_steps: int,
-    policy: Callable[[np.ndarray, np.random.Generator], np.ndarray] | None = None,
-    seed: int = 0,
-    action_smoothing: float = 0.8,
-    progress: bool = False,
-) -> Transitions:
-    """Record ``num_steps`` transitions of the planning state: the env's own ``planning_state()`` (e.g.
-    the pushing task's block pose) when ``env.unwrapped`` has one, else the MuJoCo simulator state
-    ``x = [qpos, qvel, act]``.
-
-    Args:
-        env: a Gymnasium env with ``unwrapped.planning_state()``, or a MuJoCo env (its state is read through
-            ``env.unwrapped``).
-        num_steps: transitions to record (episodes restart when they end).
-        policy: ``policy(observation, rng) -> action``; None: random actions, uniform in the action
-            space and smoothed as ``a_t = s a_{t-1} + sqrt(1 - s²) ξ`` with ``s = action_smoothing``
-            (smooth actions reach more of the states a controller visits than white noise).
-        seed: seeds the env resets and the random actions.
-        action_smoothing: s in [0, 1) for the random policy.
-        progress: show a progress bar.
-    """
-    from tqdm import tqdm
-
-    from soppi_gym.envs.wrappers import planning_state_reader
-
-    if not isinstance(num_steps, int) or num_steps < 1:
-        raise ValueError(f"num_steps must be a positive integer, got {num_steps!r}")
-    if not 0 <= action_smoothing < 1:
-        raise ValueError(f"action_smoothing must be in [0, 1), got {action_smoothing!r}")
-    read_state = planning_state_reader(env)
-    if read_state is None:
-        raise TypeError(f"env {type(env.unwrapped).__name__} has no planning_state() and is not a MuJoCo env")
-    rng = np.random.default_rng(seed)
-    low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
-    centre, half = (high + low) / 2, (high - low) / 2
-    states, actions = [], []
-    bar = tqdm(total=num_steps, disable=not progress, desc="collect", unit="step")
-    episode = 0
-    while sum(len(a) for a in actions) < num_steps:
-        observation, _ = env.reset(seed=seed + episode)
-        episode += 1
-        xs, us = [read_state()], []
-        noise = rng.uniform(-1, 1, size=low.shape)
-        done = False
-        while not done and sum(len(a) for a in actions) + len(us) < num_steps:
-            if policy is None:
-                noise = action_smoothing * noise + math.sqrt(1 - action_smoothing**2) * rng.uniform(-1, 1, low.shape)
-                action = np.clip(centre + half * noise, low, high)
-            else:
-                action = np.asarray(policy(observation, rng), dtype=np.float64)
-            action = action.astype(env.action_space.dtype)
-            observation, _, terminated, truncated, _ = env.step(action)
-            us.append(np.asarray(action, dtype=np.float64))
-            xs.append(read_state())
-            bar.update(1)
-            done = terminated or truncated
-        if us:
-            states.append(np.asarray(xs))
-            actions.append(np.asarray(us))
-    bar.close()
-    return Transitions(states, actions)
-
-
 def _windows(transitions: Transitions, length: int) -> tuple[Tensor, Tensor, Tensor]:
     """All windows of ``length`` pairs: states [N, L, nx], actions [N, L, nu], next states [N, nx]."""
     xs, us, ys = [], [], []
@@ -386,8 +320,6 @@ def train_model(
 ) -> list[float]:
     """Fit ``model`` on windows of 1 to ``model.history`` pairs (each minibatch one length) with Adam on
     the normalised Δx; returns the mean training loss of each epoch."""
-    from tqdm import tqdm
-
     for name, value in (("epochs", epochs), ("batch_size", batch_size)):
         if not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")

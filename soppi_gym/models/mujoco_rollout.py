@@ -181,42 +181,39 @@ class MujocoDynamics:
     float64 state too; any other state is rebuilt as ``[time, x]``, which needs a model whose
     full-physics state is just that (no history buffers or plugin states).
 
+    The dynamics of a Gymnasium env: :func:`soppi_gym.envs.wrappers.mujoco_dynamics`.
+
     Args:
         model: the ``MjModel``.
         frame_skip: physics steps per env step.
         nthread: rollout threads (default: the CPU cores available).
+
+    Attributes:
+        mujoco_rollout: the :class:`MujocoRollout` (thread pool and buffers) the steps run on.
     """
 
     differentiable = False
 
     def __init__(self, model: mujoco.MjModel, frame_skip: int = 1, nthread: int | None = None) -> None:
-        self.simulator = MujocoRollout(model, frame_skip, nthread)
-        self.nx, self.nu = self.simulator.nx, self.simulator.nu
-        self.dt = float(model.opt.timestep) * self.simulator.frame_skip
+        self.mujoco_rollout = MujocoRollout(model, frame_skip, nthread)
+        self.nx, self.nu = self.mujoco_rollout.nx, self.mujoco_rollout.nu
+        self.dt = float(model.opt.timestep) * self.mujoco_rollout.frame_skip
         self._root: tuple[np.ndarray, np.ndarray | None] | None = None  # (full-physics state, warm start)
         self._root_x: dict[tuple[torch.dtype, torch.device], Tensor] = {}
         # the last few (tensor step returned, its version, its float64 physics rows): a step from one of
         # them continues from the exact state (a few, because gradient sources call step in between)
         self._recent: list[tuple[Tensor, int, np.ndarray]] = []
 
-    @classmethod
-    def from_env(cls, env: Any, nthread: int | None = None) -> MujocoDynamics:
-        """The dynamics of a Gymnasium MuJoCo env (``env.unwrapped.model`` and ``frame_skip``)."""
-        from soppi_gym.envs.wrappers import MujocoSimulator
-
-        sim = MujocoSimulator(env)
-        return cls(sim.model, sim.frame_skip, nthread)
-
     def close(self) -> None:
         """Stop the rollout threads."""
-        self.simulator.close()
+        self.mujoco_rollout.close()
 
     def set_root(self, physics_state: np.ndarray, warmstart: np.ndarray | None = None) -> None:
         """The state the next plan starts from: full-physics state [nstate] and ``qacc_warmstart`` [nv]."""
         physics_state = np.array(physics_state, dtype=np.float64).reshape(-1)
-        if physics_state.shape[0] != self.simulator.nstate:
+        if physics_state.shape[0] != self.mujoco_rollout.nstate:
             raise ValueError(
-                f"physics_state must have {self.simulator.nstate} values (mjSTATE_FULLPHYSICS), "
+                f"physics_state must have {self.mujoco_rollout.nstate} values (mjSTATE_FULLPHYSICS), "
                 f"got {physics_state.shape[0]}"
             )
         warm = None if warmstart is None else np.array(warmstart, dtype=np.float64).reshape(1, -1)
@@ -238,12 +235,12 @@ class MujocoDynamics:
                 return rows, None
         if self._root_matches(x):
             return self._root
-        if self.simulator.nstate != 1 + self.nx:
+        if self.mujoco_rollout.nstate != 1 + self.nx:
             raise ValueError(
-                f"this model's full-physics state has {self.simulator.nstate} values, more than [time, x] "
+                f"this model's full-physics state has {self.mujoco_rollout.nstate} values, more than [time, x] "
                 f"(1 + {self.nx}): a step from an arbitrary x cannot rebuild it; roll out from the root state"
             )
-        rows = np.empty((x.shape[0], self.simulator.nstate))
+        rows = np.empty((x.shape[0], self.mujoco_rollout.nstate))
         rows[:, 0] = 0.0 if self._root is None else self._root[0][0, 0]
         rows[:, 1:] = x.detach().cpu().double().numpy()
         return rows, None
@@ -252,7 +249,7 @@ class MujocoDynamics:
         """One env step of each of the K states: x [K, nx], u [K, nu] -> [K, nx] (x's dtype and device)."""
         physics, warm = self._physics_of(x)
         actions = u.detach().cpu().double().numpy()[:, None]
-        rows = self.simulator.physics_rollout(physics, actions, warm)[:, 0].copy()  # [K, nstate]
+        rows = self.mujoco_rollout.physics_rollout(physics, actions, warm)[:, 0].copy()  # [K, nstate]
         out = torch.from_numpy(rows[:, 1 : 1 + self.nx]).to(dtype=x.dtype, device=x.device)
         self._recent = [(out, out._version, rows), *self._recent[:3]]
         return out
@@ -262,7 +259,7 @@ class MujocoDynamics:
         K = actions.shape[0]
         x0 = x0.expand(K, -1) if x0.dim() == 1 else x0
         physics, warm = self._physics_of(x0)
-        states = self.simulator.physics_rollout(physics, actions.detach().cpu().double().numpy(), warm)
+        states = self.mujoco_rollout.physics_rollout(physics, actions.detach().cpu().double().numpy(), warm)
         # copy: the simulator's buffer is reused by the next call
         return torch.from_numpy(states[..., 1 : 1 + self.nx]).to(dtype=actions.dtype, device=actions.device, copy=True)
 

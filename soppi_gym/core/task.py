@@ -1,0 +1,152 @@
+"""What an agent needs from an env to plan: a dynamics model, a cost and how to read the state.
+
+An env describes itself as a :class:`PlanningTask` in one of two ways: its ``unwrapped`` object has a
+``planning_task()`` method (our own envs), or a *task provider* registered with
+:func:`register_task_provider` recognises it (``soppi_gym.envs`` registers the one for any MuJoCo env, as
+Gymnasium's ``register`` fills its registry on import). :func:`get_planning_task` asks the env first, then
+the providers in registration order. A user can always pass ``model=`` and ``cost=`` to an agent instead.
+
+This module knows no env library: it sees envs through duck typing only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+
+from soppi_gym.core.types import Cost, Dynamics
+
+__all__ = [
+    "TASK_PROVIDERS",
+    "PlanningTask",
+    "PlanningTaskProvider",
+    "TaskHyperparameters",
+    "TaskProvider",
+    "get_planning_task",
+    "register_task_provider",
+]
+
+
+def _identity(observation: np.ndarray) -> np.ndarray:
+    return observation
+
+
+TaskHyperparameters = Mapping[str, Any] | Callable[[type, Mapping[str, Any]], dict[str, Any]]
+"""A task's tuned planner values: ``hyperparameters(config_class, given) -> {field: value}`` (the values for
+a config of ``config_class`` given the user's explicit keywords), or a plain mapping applied where the
+config has the field."""
+
+
+@dataclass
+class PlanningTask:
+    """A planning problem extracted from an env.
+
+    Attributes:
+        dynamics: the batched model the planner rolls out (see :class:`~soppi_gym.core.types.Dynamics`).
+        cost: the task cost (see :class:`~soppi_gym.core.types.Cost`).
+        state_from_observation: maps one observation to the model's state ``x0`` [nx]; identity by
+            default (the observation is the state).
+        hyperparameters: planner defaults tuned for this task, overridden by the agent's keywords: a
+            function ``(config_class, given) -> dict`` or a mapping (each entry applies to the planners whose
+            config has the field).
+        state_from_env: when set, reads the true state ``x0`` [nx] of env ``index`` (of a vec env; 0 for a
+            single env) from the simulator instead of the observation (MuJoCo envs, whose observations
+            drop coordinates), and prepares the dynamics to roll out from it.
+        observation_from_state: maps planning states [B, nx] (torch) to the env's observations, for a
+            reference policy rolled forward in the model (None: the state is the observation).
+        reference: the name of the shipped reference policy the agent tracks by default (``"walker2d"``: the
+            PPO gait installed in ``assets/reference/walker2d/``), or None. The task names it; the agent
+            builds the tracker (:class:`~soppi_gym.agents.reference.ReferenceTracker`).
+        reference_weight: R of the default reference's tracking term (None: the agent's default).
+        gradients, gradient_weights: the task's default gradient source and learned-model weights
+            (the walker: ``"learned"`` with the shipped model), used when the agent is given none.
+    """
+
+    dynamics: Dynamics
+    cost: Cost
+    state_from_observation: Callable[[np.ndarray], np.ndarray] = _identity
+    hyperparameters: TaskHyperparameters = field(default_factory=dict)
+    state_from_env: Callable[[int], np.ndarray] | None = None
+    observation_from_state: Callable[[Any], Any] | None = None
+    reference: str | None = None
+    reference_weight: float | None = None
+    gradients: str | None = None
+    gradient_weights: str | None = None
+
+
+@runtime_checkable
+class PlanningTaskProvider(Protocol):
+    """An env that can describe itself as a :class:`PlanningTask`."""
+
+    def planning_task(self) -> PlanningTask:
+        """The model, cost and state reader for planning in this env."""
+        ...
+
+
+class TaskProvider(NamedTuple):
+    """A registered way to make the planning task of envs that do not describe themselves."""
+
+    matches: Callable[[Any], bool]
+    """``matches(env) -> bool``: whether this provider plans for ``env`` (a Gymnasium env or a VecEnv)."""
+    make: Callable[..., PlanningTask]
+    """``make(env, cost=None, nthread=None) -> PlanningTask``."""
+    description: str
+    """What the provider recognises, for error messages (``"a MuJoCo env (env.unwrapped.model / .data)"``)."""
+
+
+TASK_PROVIDERS: dict[str, TaskProvider] = {}
+"""The registered task providers by name, asked in registration order (filled by ``soppi_gym.envs``)."""
+
+
+def register_task_provider(
+    name: str, matches: Callable[[Any], bool], make: Callable[..., PlanningTask], description: str
+) -> None:
+    """Register (or replace) the task provider ``name`` (see :class:`TaskProvider`)."""
+    TASK_PROVIDERS[name] = TaskProvider(matches, make, description)
+
+
+def _is_vec_env(env: Any) -> bool:
+    return hasattr(env, "env_method") and hasattr(env, "num_envs")  # a Stable-Baselines3 VecEnv
+
+
+def get_planning_task(env: Any, cost: Cost | None = None, nthread: int | None = None) -> PlanningTask:
+    """The :class:`PlanningTask` of ``env``: ``env.unwrapped.planning_task()`` (or the first env's, for a
+    Stable-Baselines3 VecEnv), else the first registered provider's that matches the env (for a MuJoCo env:
+    simulator rollouts with ``cost`` or the shipped one).
+
+    Args:
+        env: a Gymnasium env or a Stable-Baselines3 VecEnv.
+        cost: for provider-made tasks, the cost to plan with (default: the provider's, e.g. the cost shipped
+            for a MuJoCo env).
+        nthread: for provider-made tasks, the rollout threads (default: the CPU cores available).
+
+    Raises:
+        TypeError: when the env provides no planning task and no provider recognises it (then pass
+            ``model=`` and ``cost=`` to the agent).
+    """
+    if _is_vec_env(env):
+        try:
+            return env.env_method("planning_task", indices=[0])[0]
+        except AttributeError:
+            base = env
+    else:
+        base = getattr(env, "unwrapped", env)
+    if isinstance(base, PlanningTaskProvider):
+        return base.planning_task()
+    for provider in TASK_PROVIDERS.values():
+        if provider.matches(env):
+            return provider.make(env, cost=cost, nthread=nthread)
+    if hasattr(env, "env_method") and not hasattr(env, "envs"):
+        raise TypeError(
+            f"{type(env).__name__} keeps its envs in other processes, so the agent cannot read their simulators "
+            "or planning tasks; use a DummyVecEnv (or pass model= and cost=)"
+        )
+    known = "".join(f" and is not {provider.description}" for provider in TASK_PROVIDERS.values())
+    raise TypeError(
+        f"env {type(base).__name__} provides no planning task: it has no planning_task() method on "
+        f"env.unwrapped{known}. Pass model= (a batched dynamics with step(x [K, nx], u [K, nu]) -> [K, nx]) "
+        "and cost= to the agent"
+    )
