@@ -22,7 +22,7 @@ __all__ = ["AGENTS", "MPPIAgent", "SOPPIAgent", "SVGMPPIAgent", "SteinMPCAgent",
 class MPPIAgent(MPCAgent):
     """MPPI as an SB3-style agent: ``MPPIAgent(env, num_samples=500, horizon=80, seed=0)``.
 
-    Keywords are the fields of :class:`~soppi_gym.core.types.MPPIConfig`; see :class:`MPCAgent`.
+    Keywords are the fields of :class:`~soppi_gym.core.MPPIConfig`; see :class:`MPCAgent`.
     """
 
     config_class = MPPIConfig
@@ -32,7 +32,7 @@ class MPPIAgent(MPCAgent):
 class SOPPIAgent(MPCAgent):
     """SOPPI as an SB3-style agent: ``SOPPIAgent(env, num_samples=500, horizon=80, svgd_steps=1)``.
 
-    Keywords are the fields of :class:`~soppi_gym.core.types.SOPPIConfig`; pass
+    Keywords are the fields of :class:`~soppi_gym.core.SOPPIConfig`; pass
     ``planner_kwargs={"gradient": source}`` for a gradient source other than autograd.
     """
 
@@ -43,7 +43,7 @@ class SOPPIAgent(MPCAgent):
 class SteinMPCAgent(MPCAgent):
     """Stein MPC (Lambert et al. 2020) as an SB3-style agent: ``SteinMPCAgent(env, grad_mode="score")``.
 
-    Keywords are the fields of :class:`~soppi_gym.core.types.SteinMPCConfig`.
+    Keywords are the fields of :class:`~soppi_gym.core.SteinMPCConfig`.
     """
 
     config_class = SteinMPCConfig
@@ -53,7 +53,7 @@ class SteinMPCAgent(MPCAgent):
 class SVGMPPIAgent(MPCAgent):
     """SVG-MPPI (Honda et al. 2024) as an SB3-style agent: ``SVGMPPIAgent(env, grad_mode="score")``.
 
-    Keywords are the fields of :class:`~soppi_gym.core.types.SVGMPPIConfig`.
+    Keywords are the fields of :class:`~soppi_gym.core.SVGMPPIConfig`.
     """
 
     config_class = SVGMPPIConfig
