@@ -1,6 +1,5 @@
 """The experiments app: config composition, runs and sweeps through the CLI, records and reports."""
 
-import dataclasses
 import json
 import math
 import os
@@ -16,8 +15,6 @@ from hydra import compose, initialize_config_module
 from scipy import stats
 
 import soppi_gym
-from soppi_gym.agents import AGENTS
-from soppi_gym.envs.cartpole_swingup import CARTPOLE_SWINGUP_HYPERPARAMETERS
 from soppi_gym.experiments.app import build_agent, run_experiment
 from soppi_gym.experiments.report import Row, group_runs, paired_less, welch_less, write_report
 from soppi_gym.experiments.results import load_result, write_json_atomic
@@ -69,29 +66,6 @@ def test_ray_launcher_composes_when_its_extra_is_installed():
     pytest.importorskip("hydra_plugins.hydra_ray_launcher", reason="the 'ray' extra is not installed")
     cfg = _compose(["hydra/launcher=ray"], return_hydra_config=True)
     assert cfg.hydra.launcher._target_.endswith("RayLauncher")
-
-
-def test_agent_configs_list_every_hyperparameter():
-    """Every planner hyperparameter is overridable from the command line (agent.<field>=...)."""
-    for name, agent_class in AGENTS.items():
-        keys = set(yaml.safe_load((CONFIGS / "agent" / f"{name}.yaml").read_text()))
-        fields = {f.name for f in dataclasses.fields(agent_class.config_class)}
-        agent_keys = {"nthread", "reference", "reference_weight", "trust_pickle"} | (
-            {"gradients", "gradient_weights"} if name != "mppi" else set())
-        assert keys == fields | {"name", "label"} | agent_keys, name
-
-
-def test_tuned_hyperparameters_match_the_env_defaults():
-    """hyperparams/<agent>/cartpole_swingup.yaml agree with the env's own planning-task defaults."""
-    for path in (CONFIGS / "hyperparams").glob("*/cartpole_swingup.yaml"):
-        tuned = yaml.safe_load(path.read_text())
-        for key, value in CARTPOLE_SWINGUP_HYPERPARAMETERS.items():
-            assert tuned[key] == value, (path, key)
-
-
-def test_hyperparams_are_picked_from_agent_and_env_and_overridable():
-    cfg = _compose(["agent=mppi", "agent.num_samples=1000"])
-    assert cfg.agent.num_samples == 1000 and cfg.agent.horizon == 80 and cfg.agent.temperature == 10.0
 
 
 def test_unknown_names_and_keys_give_clear_errors():

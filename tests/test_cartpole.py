@@ -9,6 +9,7 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 import soppi_gym  # noqa: F401
+from soppi_gym.core import MPPIConfig
 from soppi_gym.envs import CartPoleSwingUpEnv, get_planning_task
 from soppi_gym.models import CartPoleDynamics, CartPoleParams
 
@@ -135,7 +136,7 @@ def test_env_exposes_its_planning_task():
     env = gym.make("soppi_gym/CartPoleSwingUp-v0")
     task = get_planning_task(env)
     assert task.dynamics.differentiable and task.dynamics.nx == 4 and task.dynamics.nu == 1
-    assert task.hyperparameters["horizon"] == 80
+    assert task.hyperparameters(MPPIConfig, {})["horizon"] == 80
     upright, down = torch.zeros(1, 4), torch.tensor([[0.0, 0.0, math.pi, 0.0]])
     assert task.cost.terminal(upright).item() == 0.0 < task.cost.terminal(down).item()
     with pytest.raises(TypeError, match=r"no planning task.*not a MuJoCo env.*model="):

@@ -18,18 +18,11 @@ from gymnasium import spaces
 
 from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.quadratic import QuadraticCost
+from soppi_gym.envs.defaults import cartpole_swingup as tuned
 from soppi_gym.envs.wrappers import real_array
 from soppi_gym.models.cartpole import CartPoleDynamics, CartPoleParams
 
-__all__ = ["CARTPOLE_SWINGUP_HYPERPARAMETERS", "CartPoleSwingUpEnv", "cartpole_swingup_cost"]
-
-CARTPOLE_SWINGUP_HYPERPARAMETERS: dict[str, Any] = {
-    "num_samples": 500,
-    "horizon": 80,
-    "noise_sigma": 3.0,
-    "temperature": 10.0,
-}
-"""Planner defaults for this env (the same for every planner): K=500, H=80 (1.6 s), σ=3 N, λ=10."""
+__all__ = ["CartPoleSwingUpEnv", "cartpole_swingup_cost"]
 
 
 def cartpole_swingup_cost(
@@ -91,11 +84,12 @@ class CartPoleSwingUpEnv(gym.Env):
         return self.params.dt
 
     def planning_task(self) -> PlanningTask:
-        """The env's own differentiable model and cost, with planner defaults tuned for it."""
+        """The env's own differentiable model and cost, with the planner values tuned for it
+        (:mod:`soppi_gym.envs.defaults.cartpole_swingup`)."""
         return PlanningTask(
             dynamics=CartPoleDynamics(self.params),
             cost=self.cost,
-            hyperparameters=dict(CARTPOLE_SWINGUP_HYPERPARAMETERS),
+            hyperparameters=tuned.hyperparameters,
         )
 
     def get_state(self) -> np.ndarray:

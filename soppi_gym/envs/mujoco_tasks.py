@@ -20,15 +20,14 @@ from soppi_gym.core import Cost
 from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.mujoco import InvertedPendulumCost, LocomotionCost
 from soppi_gym.costs.walker import WalkerCost
+from soppi_gym.envs.defaults import task_defaults
 from soppi_gym.envs.wrappers import MujocoSimulator
 from soppi_gym.models.mujoco_rollout import MujocoDynamics
 from soppi_gym.models.walker import walker_observation
 
 __all__ = [
     "MUJOCO_COSTS",
-    "MUJOCO_HYPERPARAMETERS",
     "SHIPPED_WALKER_DYNAMICS",
-    "WALKER_HYPERPARAMETERS",
     "WALKER_REFERENCE_WEIGHT",
     "SimulatorStateReader",
     "env_name",
@@ -86,33 +85,8 @@ MUJOCO_COSTS: dict[str, Callable[[Any], Cost]] = {
 }
 """Cost factories by env name (``env -> Cost``), reading the env's reward parameters."""
 
-WALKER_HYPERPARAMETERS: dict[str, Any] = {
-    "num_samples": 256, "horizon": 50, "noise_sigma": 0.3, "temperature": 1.0, "svgd_step_size": 0.1,
-}
-"""The walker task's planner defaults (H = 50 as in the paper; K reduced from its 1000 for 2 CPU cores).
-
-Tuned with ``+experiment=tune_walker`` (K=64, seed 100, 300 steps; every setting walked all 300 steps, so the
-distance decided): MPPI σ ∈ {0.2, 0.3, 0.5} → 3.66, 3.91, 3.79 m; SOPPI ε ∈ {0.1, 0.5, 2} at σ=0.3 →
-3.79, 2.74, 2.00 m (SVGD moves of ~0.005, 0.03, 0.1 per step)."""
-
 WALKER_REFERENCE_WEIGHT = 0.5
 """R of the walker's reference-tracking term (the state terms' weights are ≫ R, as the paper asks)."""
-
-MUJOCO_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
-    # σ and λ: MPPI's best of a 3 × 3 grid (σ ∈ {0.3, 0.5, 0.8}, λ ∈ {0.03, 0.1, 0.3}, seeds 0-1, 1000 steps);
-    # every σ = 0.3 setting kept the pole up, no σ ≥ 0.5 did on both seeds. SOPPI's step size keeps the
-    # cart-pole's ε/σ² (0.5 / 3²): the repulsive move ε·|∇k| scales as ε/σ (bandwidth ∝ σ²), so a move
-    # that is a fixed fraction of σ needs ε ∝ σ².
-    "InvertedPendulum": {"num_samples": 256, "horizon": 30, "noise_sigma": 0.3, "temperature": 0.1,
-                         "svgd_step_size": 0.005},
-    # an untuned starting point
-    "Hopper": {"num_samples": 256, "horizon": 50, "noise_sigma": 0.5, "temperature": 1.0, "svgd_step_size": 0.014},
-    # the walker task (see WALKER_HYPERPARAMETERS' comment)
-    "Walker2d": WALKER_HYPERPARAMETERS,
-    "Walker2dStairs": WALKER_HYPERPARAMETERS,
-}
-"""Planner defaults by env name (the agent's keywords override them)."""
-
 
 
 class SimulatorStateReader:
@@ -161,7 +135,7 @@ def mujoco_planning_task(env: Any, cost: Cost | None = None, nthread: int | None
     task = PlanningTask(
         dynamics=dynamics,
         cost=cost,
-        hyperparameters=dict(MUJOCO_HYPERPARAMETERS.get(name, {})),
+        hyperparameters=task_defaults(name),
         state_from_env=SimulatorStateReader(simulators, dynamics),
     )
     if name in ("Walker2d", "Walker2dStairs"):

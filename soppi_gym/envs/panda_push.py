@@ -50,13 +50,13 @@ from gymnasium import spaces, utils
 
 from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.push import push_cost
+from soppi_gym.envs.defaults import panda_push as tuned
 from soppi_gym.envs.panda_arm import ARM_JOINTS, REACH, PandaArmController
 from soppi_gym.envs.panda_scene import BLOCK_HALF, build_push_spec, franka_assets_dir, yaw_of
 from soppi_gym.envs.wrappers import real_array
 from soppi_gym.models.learned import RecurrentDynamicsModel, WeightsError
 
 __all__ = [
-    "PANDA_PUSH_HYPERPARAMETERS",
     "PUSH_ACTION_HIGH",
     "PUSH_ACTION_LOW",
     "REACH",
@@ -72,21 +72,6 @@ PUSH_ACTION_HIGH = np.array([1.0, math.pi / 2, 1.0], dtype=np.float32)
 
 SHIPPED_PUSH_DYNAMICS = Path(__file__).resolve().parent.parent / "assets" / "dynamics" / "panda_push.pt"
 """The learned push model the env plans with by default (``make push-assets`` rebuilds it)."""
-
-PANDA_PUSH_HYPERPARAMETERS: dict[str, Any] = {
-    "num_samples": 1000,
-    "horizon": 10,
-    "noise_sigma": (0.3, 0.3, 0.2),
-    "temperature": 0.01,
-    "svgd_step_size": 0.1,
-}
-"""Planner defaults (the same for every planner): the paper's K=1000 and H=10 pushes; σ per action dim
-``(p, φ, ℓ)`` and λ tuned on MPPI (``+experiment=tune_push``: seeds 100-103, 20 pushes, mean end distance
-error in mm at λ = 0.01 / 0.1 / 1: σ = (0.15, 0.15, 0.1) 25.4 / 24.5 / 27.2; σ = (0.3, 0.3, 0.2)
-10.2 / 11.5 / 10.8; σ = (0.5, 0.5, 0.3) 11.3 / 16.1 / 23.0). SOPPI's ε tuned the same way: 0.01 / 0.1 / 1
-gave 10.1 / 8.7 / 12.4 mm. The gradient baselines' step sizes are in the Hydra hyperparams files: Stein
-MPC's default 0.05 was the best of 0.01 / 0.05 / 0.2 (4.7 / 4.3 / 5.4 mm), SVG-MPPI's guide step 0.2 the
-best of the same three (8.5 / 5.4 / 3.6 mm)."""
 
 _WORKSPACE_X = (0.15, 1.05)
 _WORKSPACE_Y = 0.45
@@ -323,7 +308,8 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
 
     # -- planning -----------------------------------------------------------------------------------------
     def planning_task(self) -> PlanningTask:
-        """Plan with the shipped learned push model (rollouts and gradients) and the push cost."""
+        """Plan with the shipped learned push model (rollouts and gradients) and the push cost, with the planner
+        values tuned for the task (:mod:`soppi_gym.envs.defaults.panda_push`)."""
         try:
             model = RecurrentDynamicsModel.load(SHIPPED_PUSH_DYNAMICS, nx=3, nu=3, env_id="soppi_gym/PandaPush-v0")
         except WeightsError as error:
@@ -335,5 +321,5 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
             dynamics=model,
             cost=self.cost,
             state_from_observation=lambda observation: np.asarray(observation, dtype=np.float64)[:3],
-            hyperparameters=dict(PANDA_PUSH_HYPERPARAMETERS),
+            hyperparameters=tuned.hyperparameters,
         )

@@ -1,6 +1,8 @@
 # The experiments app: `python -m soppi_gym agent=soppi env=cartpole_swingup seed=0`.
-# Groups: agent/ (the controller), env/ (the task), hyperparams/<agent>/<env> (tuned values, picked
-# automatically from the two choices like rl-zoo's per-env YAML entries), experiment/ (whole sweeps).
+# Groups: agent/ (the controller; null values are the task's tuned value or the planner's default, both
+# resolved in Python: soppi_gym/envs/defaults/<task>.py), env/ (the task), hyperparams/<agent>/<env> (per-env
+# settings that are not planner tuning, picked from the two choices: the SB3 row's shipped policy),
+# experiment/ (whole sweeps).
 defaults:
   - agent: soppi
   - env: cartpole_swingup

@@ -1,4 +1,5 @@
-# MPPI (Williams et al.). null means the env's tuned value (hyperparams/) or the planner's default.
+# MPPI (Williams et al.). null means the task's tuned value
+# (soppi_gym/envs/defaults/<task>.py) or the planner's default.
 name: mppi
 label: null             # the row name in reports (null: "<Planner> H=…, K=…, update=…")
 num_samples: null       # K

@@ -1,4 +1,5 @@
-# SOPPI (the paper's Algorithm 1). null means the env's tuned value (hyperparams/) or the planner's default.
+# SOPPI (the paper's Algorithm 1). null means the task's tuned value
+# (soppi_gym/envs/defaults/<task>.py) or the planner's default.
 name: soppi
 label: null
 num_samples: null

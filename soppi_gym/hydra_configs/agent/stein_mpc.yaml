@@ -1,4 +1,5 @@
-# Stein MPC (Lambert et al. 2020). null means the env's tuned value (hyperparams/) or the planner's default.
+# Stein MPC (Lambert et al. 2020). null means the task's tuned value
+# (soppi_gym/envs/defaults/<task>.py) or the planner's default.
 name: stein_mpc
 label: null
 num_samples: null       # K rollouts per iteration, shared by the particles

@@ -1,4 +1,5 @@
-# SVG-MPPI (Honda et al. 2024). null means the env's tuned value (hyperparams/) or the planner's default.
+# SVG-MPPI (Honda et al. 2024). null means the task's tuned value
+# (soppi_gym/envs/defaults/<task>.py) or the planner's default.
 name: svg_mppi
 label: null
 num_samples: null       # K of the final MPPI step
@@ -11,7 +12,6 @@ device: cpu
 dtype: float32
 seed: ${seed}
 update: null
-compile: null           # not supported by SVG-MPPI (MPPI and SOPPI only)
 grad_mode: null         # "score" (sampled, the original) or "autograd" (through the dynamics)
 gradient_noise_std: null  # std of Gaussian noise added to the gradients (grad_mode=autograd only)
 guide_samples: null     # samples per guide iteration (score mode)
