@@ -100,8 +100,8 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
                 _, state = planner.plan(x0, state)
 
             return compiled_step
-        gradient = planner.gradient
-        planner.gradient = timed(gradient, "gradient")
+        gradient = planner.gradient_source
+        planner.gradient_source = timed(gradient, "gradient")
         # time the kernel through this planner's own svgd_step: median + direction
         original_step = planner.svgd_step
 

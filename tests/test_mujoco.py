@@ -212,7 +212,7 @@ def test_finite_difference_jacobians_match_autograd_on_the_cartpole():
     torch.manual_seed(0)
     x = torch.randn(32, 4, dtype=torch.float64) * torch.tensor([1.0, 2.0, 3.0, 2.0], dtype=torch.float64)
     u = torch.rand(32, 1, dtype=torch.float64) * 16 - 8
-    fd = FiniteDifferenceDynamics(dynamics, eps=1e-6, action_low=-10.0, action_high=10.0)
+    fd = FiniteDifferenceDynamics(dynamics, eps=1e-6, action_high=10.0)
     for wrt, argument in (("u", 1), ("x", 0)):
         exact = torch.autograd.functional.jacobian(lambda x, u: dynamics.step(x, u).sum(0), (x, u))[argument]
         exact = exact.permute(1, 0, 2)  # [K, nx, n]
@@ -229,10 +229,10 @@ def test_finite_difference_jacobians_match_autograd_on_the_cartpole():
 def test_finite_differences_point_into_the_action_box():
     dynamics = CartPoleDynamics()
     x = torch.tensor([[0.0, 0.0, 3.0, 0.0]], dtype=torch.float64)
-    fd = FiniteDifferenceDynamics(dynamics, eps=1e-3, action_low=-10.0, action_high=10.0)
+    fd = FiniteDifferenceDynamics(dynamics, eps=1e-3, action_high=10.0)
     clamped = CartPoleDynamics()
     clamped.step = lambda x, u: dynamics.step(x, u.clamp(-10.0, 10.0))  # a model that clamps, as MuJoCo does
-    fd_clamped = FiniteDifferenceDynamics(clamped, eps=1e-3, action_low=-10.0, action_high=10.0)
+    fd_clamped = FiniteDifferenceDynamics(clamped, eps=1e-3, action_high=10.0)
     at_bound = torch.tensor([[10.0]], dtype=torch.float64)
     torch.testing.assert_close(fd_clamped.jacobian(x, at_bound, "u")[1], fd.jacobian(x, at_bound, "u")[1])
     assert fd_clamped.jacobian(x, at_bound, "u")[1].abs().max() > 0
@@ -244,7 +244,7 @@ def test_finite_difference_gradients_through_mujoco():
     dynamics = mujoco_dynamics(env, nthread=1)
     dynamics.set_root(*simulator.physics_state())
     cost = soppi_gym.costs.inverted_pendulum_balance
-    fd = FiniteDifferenceDynamics(dynamics, eps=1e-5, action_low=-3.0, action_high=3.0)
+    fd = FiniteDifferenceDynamics(dynamics, eps=1e-5, action_high=3.0)
     x = torch.from_numpy(simulator.planning_state()).expand(6, -1)
     u = torch.linspace(-2.5, 2.5, 6, dtype=torch.float64)[:, None]
     gradient = AutogradGradient(fd, cost, 10)(x, u, 0)
@@ -396,7 +396,7 @@ def test_steps_continue_from_the_exact_state_when_gradients_step_in_between():
                                                                 simulator.physics_state()[1]))
     x0 = torch.from_numpy(simulator.planning_state()).float().expand(4, -1)
     first = dynamics.step(x0, actions[:, 0])
-    fd = FiniteDifferenceDynamics(dynamics, action_low=-1.0, action_high=1.0)
+    fd = FiniteDifferenceDynamics(dynamics, action_high=1.0)
     AutogradGradient(fd, soppi_gym.costs.walker2d_forward, 2)(first, actions[:, 1], 1)  # steps other rows
     second = dynamics.step(first, actions[:, 1])  # continues from first's float64 rows, not its float32 copy
     torch.testing.assert_close(second, expected[:, 2].float(), rtol=1.2e-7, atol=1e-12)

@@ -62,7 +62,7 @@ class MPCAgent:
             ``hyperparameters``.
         observation_space: needed when ``env`` is None to check observations (default: a state [nx]).
         action_space: used to clip actions and, when the config has no bounds, as the action bounds.
-        planner_kwargs: extra keyword arguments of the planner (e.g. ``gradient=``).
+        planner_kwargs: extra keyword arguments of the planner (e.g. SOPPI's ``gradient_source=``).
         **hyperparameters: fields of ``config_class`` (e.g. ``num_samples=500, horizon=80, seed=0``).
     """
 

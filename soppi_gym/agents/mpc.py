@@ -33,7 +33,7 @@ class SOPPIAgent(MPCAgent):
     """SOPPI as an SB3-style agent: ``SOPPIAgent(env, num_samples=500, horizon=80, svgd_steps=1)``.
 
     Keywords are the fields of :class:`~soppi_gym.core.SOPPIConfig`; pass
-    ``planner_kwargs={"gradient": source}`` for a gradient source other than autograd.
+    ``planner_kwargs={"gradient_source": source}`` for a gradient source other than autograd.
     """
 
     config_class = SOPPIConfig

@@ -114,7 +114,7 @@ class CompiledSOPPI:
         self.planner = planner
         self.seconds: dict[tuple[int, ...], float] = {}
         """Seconds of the first (compiling) rollout per sample shape (K, H, nu)."""
-        self.functional_gradient = isinstance(planner.gradient, AutogradGradient)
+        self.functional_gradient = isinstance(planner.gradient_source, AutogradGradient)
         """Whether whole timesteps are one program (the default autograd gradient, through ``torch.func.grad``;
         False after the first rollout found a model that steps outside torch)."""
         self._refine = torch.compile(planner.refine)
@@ -137,7 +137,7 @@ class CompiledSOPPI:
             return self._rollout(x0, samples, generator)
         if self.functional_gradient:
             x, v = x0.expand(shape[0], -1), samples[:, 0]
-            gradient = self.planner.gradient
+            gradient = self.planner.gradient_source
             gradient.warm_up(x, v)
             try:  # a model that steps outside torch (MuJoCo's finite differences) cannot run under
                 gradient.functional(x, v, 0)  # torch.func.grad: take its gradient with autograd.grad

@@ -206,7 +206,8 @@ class FiniteDifferenceDynamics:
     Args:
         dynamics: the model (``step`` is all it needs).
         eps: the perturbation, in action (and state) units.
-        action_low, action_high: bounds of the actions (None: unbounded).
+        action_high: the actions' upper bound (None: unbounded), where differences turn backward (a lower
+            bound needs nothing: a forward step from it stays inside).
     """
 
     differentiable = True
@@ -215,7 +216,6 @@ class FiniteDifferenceDynamics:
         self,
         dynamics: Dynamics,
         eps: float = 1e-4,
-        action_low: Tensor | float | None = None,
         action_high: Tensor | float | None = None,
     ) -> None:
         if not (isinstance(eps, (int, float)) and 0 < eps < 1):
@@ -223,7 +223,6 @@ class FiniteDifferenceDynamics:
         self.dynamics = dynamics
         self.nx, self.nu = dynamics.nx, dynamics.nu
         self.eps = float(eps)
-        self.action_low = action_low
         self.action_high = action_high
 
     def step(self, x: Tensor, u: Tensor) -> Tensor:

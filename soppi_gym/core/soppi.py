@@ -95,7 +95,8 @@ class SOPPIPlanner(MPPIPlanner):
         config: a :class:`SOPPIConfig`.
         dynamics: the model used for the rollout.
         cost: the task cost.
-        gradient: source of ``∇_v L(f(x, v), v)``; default: autograd through ``gradient_model``.
+        gradient_source: the source of ``∇_v L(f(x, v), v)`` (a :class:`GradientSource`); default: autograd
+            through ``gradient_model``.
         gradient_model: the differentiable model of the default gradient source (default: ``dynamics``).
     """
 
@@ -107,15 +108,15 @@ class SOPPIPlanner(MPPIPlanner):
         config: SOPPIConfig,
         dynamics: Dynamics,
         cost: Cost,
-        gradient: GradientSource | None = None,
+        gradient_source: GradientSource | None = None,
         gradient_model: Dynamics | None = None,
     ) -> None:
         super().__init__(config, dynamics, cost, gradient_model)
         if config.kernel == "binned" and self.nu != 1:
             raise ValueError(f"kernel='binned' needs one action dim, this model has nu={self.nu}; use kernel='exact'")
-        if gradient is None and self.uses_gradients:
-            gradient = AutogradGradient(self.gradient_model, cost, config.horizon)
-        self.gradient = gradient
+        if gradient_source is None and self.uses_gradients:
+            gradient_source = AutogradGradient(self.gradient_model, cost, config.horizon)
+        self.gradient_source = gradient_source
         # compile=True: SOPPI's own compiled rollout replaces MPPI's (eager when nothing is refined)
         self.compiled = CompiledSOPPI(self) if config.compile and self.uses_gradients else None
 
@@ -198,8 +199,9 @@ class SOPPIPlanner(MPPIPlanner):
         """
         cfg = self.config
         # a particle whose state blew up (inf/NaN gradient) gets no driving term, instead of spreading
-        # NaN to every particle through the kernel sum
-        gradient = self.gradient.functional(x, v, t) if functional else self.gradient(x, v, t)  # g = ∇_v L
+        # NaN to every particle through the kernel sum; g = ∇_v L
+        source = self.gradient_source
+        gradient = source.functional(x, v, t) if functional else source(x, v, t)
         score = torch.nan_to_num(gradient, nan=0.0, posinf=0.0, neginf=0.0)
         if noise is not None:
             score = score + noise

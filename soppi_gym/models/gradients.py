@@ -71,7 +71,7 @@ def resolve_gradient_model(
             )
         return model
     if gradients == "finite_difference":
-        return FiniteDifferenceDynamics(model, finite_difference_eps, config.action_low, config.action_high)
+        return FiniteDifferenceDynamics(model, finite_difference_eps, action_high=config.action_high)
     if gradients == "learned":
         if weights is None:
             raise ValueError(
