@@ -16,8 +16,9 @@ from scipy import stats
 
 import soppi_gym
 from soppi_gym.experiments.app import build_agent, run_experiment
-from soppi_gym.experiments.report import Row, group_runs, paired_less, welch_less, write_report
+from soppi_gym.experiments.report import Row, group_runs, write_report
 from soppi_gym.experiments.results import load_result, write_json_atomic
+from soppi_gym.experiments.significance import paired_less, welch_less
 
 CONFIGS = Path(soppi_gym.__file__).parent / "hydra_configs"
 AGENT_CHOICES = sorted(p.stem for p in (CONFIGS / "agent").glob("*.yaml"))

@@ -24,22 +24,17 @@ import numpy as np
 
 from soppi_gym.experiments.report_figures import draw_figures
 from soppi_gym.experiments.results import RecordError, find_results, load_result
+from soppi_gym.experiments.significance import better
 
 __all__ = [
-    "HIGHER_IS_BETTER",
     "MEDIAN_METRICS",
     "Row",
     "check_comparisons",
     "default_comparisons",
     "group_runs",
     "load_runs",
-    "paired_less",
-    "welch_less",
     "write_report",
 ]
-
-HIGHER_IS_BETTER = frozenset({"return", "length", "walking_time", "distance", "mean_speed", "stairs_climbed"})
-"""Metrics where larger is better; every other metric is an error, a time or a cost (lower is better)."""
 
 MEDIAN_METRICS = frozenset({"walking_time"})
 """Metrics whose summary cell also gives the median (the paper's walker table)."""
@@ -169,28 +164,6 @@ def _row_order(row: Row) -> tuple:
             _AGENT_ORDER.get(row.agent, 5), row.label)
 
 
-def welch_less(a: Sequence[float], b: Sequence[float]) -> float:
-    """One-tailed Welch p-value for mean(a) < mean(b); NaN with fewer than two values on a side."""
-    from scipy import stats  # deferred: slow to import, and only the report's tests of significance need it
-
-    if len(a) < 2 or len(b) < 2:
-        return math.nan
-    return float(stats.ttest_ind(a, b, equal_var=False, alternative="less").pvalue)
-
-
-def paired_less(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, int]:
-    """Paired t-test over the seeds both have: ``(mean difference a − b, one-tailed p for a < b, n)``."""
-    from scipy import stats  # deferred: slow to import, and only the report's tests of significance need it
-
-    common = sorted(set(a) & set(b))
-    if len(common) < 2:
-        return math.nan, math.nan, len(common)
-    x, y = np.array([a[s] for s in common]), np.array([b[s] for s in common])
-    if np.allclose(x, y):
-        return float(np.mean(x - y)), math.nan, len(common)
-    return float(np.mean(x - y)), float(stats.ttest_rel(x, y, alternative="less").pvalue), len(common)
-
-
 def _gradient_noise(row: Row) -> float | None:
     # the std of the noise on a row's gradients; None for planners without gradients (MPPI, SB3)
     config = {**row.runs[0]["config"].get("agent", {}), **(row.runs[0].get("planner_config") or {})}
@@ -252,16 +225,6 @@ def _format_p(p: float) -> str:
     return f"**{text}**" if p < 0.05 else text
 
 
-def _better(metric: str, a: dict[int, float], b: dict[int, float]) -> tuple[float, tuple[float, float, int]]:
-    # one-tailed "a better than b", in the metric's direction
-    if metric in HIGHER_IS_BETTER:
-        neg = lambda d: {k: -v for k, v in d.items()}  # noqa: E731
-        p = welch_less(list(neg(a).values()), list(neg(b).values()))
-        diff, pp, n = paired_less(neg(a), neg(b))
-        return p, (-diff, pp, n)
-    return welch_less(list(a.values()), list(b.values())), paired_less(a, b)
-
-
 def summary_table(rows: Sequence[Row], metrics: Sequence[str]) -> list[str]:
     """Markdown lines: one row per setting, ``mean ± std`` per metric, n, and runs that never settled."""
     # the "did not settle" column: settling times, or any metric missing from some runs
@@ -312,7 +275,7 @@ def comparison_tables(rows: Sequence[Row], metrics: Sequence[str], comparisons: 
             continue
         welch, paired = [], []
         for metric in metrics:
-            p, (diff, pp, n) = _better(metric, by_label[a].values(metric), by_label[b].values(metric))
+            p, (diff, pp, n) = better(metric, by_label[a].values(metric), by_label[b].values(metric))
             welch.append(_format_p(p))
             paired.append(f"{_format(diff)} (p {_format_p(pp)}, n={n})" if n else "–")
         lines.append(f"| {a} vs {b} | Welch p | " + " | ".join(welch) + " |")
