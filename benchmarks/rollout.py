@@ -158,11 +158,11 @@ def main() -> None:
     mppi_agent = MPPIAgent(env, num_samples=K, horizon=H, nthread=n, noise_sigma=0.5, temperature=1.0,
                            reference=False)
     mppi_ms = 1000 * timed(lambda: mppi_agent.predict(obs), args.repeats)
-    for source, extra in (("finite_difference", {}), ("learned", {"gradients": learned})):
+    for source, extra in (("finite_difference", {}), ("learned", {"gradient_model": learned})):
         agent = SOPPIAgent(env, num_samples=K, horizon=H, nthread=n, noise_sigma=0.5, temperature=1.0,
-                           reference=False, **({"gradients": "finite_difference"} | extra))
+                           reference=False, **({"gradient_model": "finite_difference"} | extra))
         ms = 1000 * timed(lambda agent=agent: agent.predict(obs), max(1, args.repeats // 2))
-        print(f"SOPPI M=1, gradients={source}, {n} thread(s): {ms:.0f} ms per control step "
+        print(f"SOPPI M=1, gradient_model={source}, {n} thread(s): {ms:.0f} ms per control step "
               f"({ms / mppi_ms:.1f}x MPPI's {mppi_ms:.0f} ms)")
         print(json.dumps({"case": f"soppi_{source}", "threads": n, "ms": ms, "vs_mppi": ms / mppi_ms}))
     for r in rollouts.values():

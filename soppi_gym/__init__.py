@@ -2,7 +2,7 @@
 for Gymnasium envs, and a Hydra experiments app (``python -m soppi_gym``).
 
 Importing the package registers its envs (``soppi_gym/CartPoleSwingUp-v0``). Any Gymnasium MuJoCo env is
-plannable as it comes: ``SOPPIAgent(gym.make("Hopper-v5"), gradients="finite_difference")``.
+plannable as it comes: ``SOPPIAgent(gym.make("Hopper-v5"), gradient_model="finite_difference")``.
 """
 
 from soppi_gym import costs, envs  # noqa: F401  (envs: registers the envs)

@@ -1,5 +1,5 @@
 """``python -m soppi_gym.train_dynamics env=… num_steps=…``: learn the one-step model SOPPI takes its
-gradients from where the simulator is not differentiable (``gradients=learned``).
+gradients from where the simulator is not differentiable (``gradient_model=learned``).
 
 Records transitions of the planning state (the simulator state ``x = [qpos, qvel, act]``, or the env's own
 ``planning_state()``, e.g. the pushing task's block pose) with random actions and/or a saved SB3 policy

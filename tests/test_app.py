@@ -181,7 +181,7 @@ def test_learned_dynamics_train_and_plan_through_the_app(tmp_path):
     summary = json.loads((run_dir / "train_result.json").read_text())
     assert summary["num_transitions"] == 600 and summary["held_out"]["model_mse"] > 0
     assert "held-out one-step MSE" in train.stdout
-    run = _cli(["agent=soppi", "env=inverted_pendulum", "agent.gradients=learned",
+    run = _cli(["agent=soppi", "env=inverted_pendulum", "agent.gradient_model=learned",
                 f"agent.gradient_weights={run_dir / 'dynamics.pt'}", "agent.num_samples=16", "agent.horizon=5",
                 "agent.nthread=1", "episode_steps=5", "progress=false"], tmp_path)
     assert run.returncode == 0, run.stderr[-3000:]
@@ -192,7 +192,7 @@ def test_learned_dynamics_train_and_plan_through_the_app(tmp_path):
     write_report(tmp_path / "logs", out_dir=tmp_path / "report")
     assert (tmp_path / "report" / "pendulum.png").exists()  # the pendulum's own figure,
     assert not (tmp_path / "report" / "response.png").exists()  # not the cart-pole's (other state layout)
-    bad = _cli(["agent=soppi", "env=hopper", "agent.gradients=learned",
+    bad = _cli(["agent=soppi", "env=hopper", "agent.gradient_model=learned",
                 f"agent.gradient_weights={run_dir / 'dynamics.pt'}", "episode_steps=2", "progress=false"], tmp_path)
     assert bad.returncode != 0 and "dynamics.pt was trained for nx=4" in bad.stderr
 

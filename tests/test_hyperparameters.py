@@ -41,7 +41,7 @@ VARIANTS = {
 """Each planner agent config group: the agent it builds and its explicit keywords (what the variant is:
 gradient mode and noise; ``gradient_iterations``/``gradient_noise`` at their top-level defaults)."""
 
-AGENT_KEYWORDS = {"gradients", "gradient_weights", "nthread", "reference", "reference_weight", "trust_pickle"}
+AGENT_KEYWORDS = {"gradient_model", "gradient_weights", "nthread", "reference", "reference_weight", "trust_pickle"}
 """Keys of the agent configs that are agent keywords, not config fields (``experiments.app._AGENT_KEYS``)."""
 
 _ENVS: dict[str, gym.Env] = {}
@@ -76,7 +76,7 @@ def test_agent_configs_list_the_dataclass_fields_with_their_defaults_or_null(var
     agent = OmegaConf.to_container(_compose([f"agent={variant}"]).agent, resolve=True)
     config_class = AGENTS[name].config_class
     defaults = _field_defaults(config_class)
-    agent_keys = AGENT_KEYWORDS - ({"gradients", "gradient_weights"} if name == "mppi" else set())
+    agent_keys = AGENT_KEYWORDS - ({"gradient_model", "gradient_weights"} if name == "mppi" else set())
     assert set(agent) == set(defaults) | {"name", "label"} | agent_keys
     assert agent["name"] == name
     explicit = {k: v for k, v in agent.items() if k in defaults and v is not None and v != defaults[k]}

@@ -224,7 +224,7 @@ def _step_side_by_side(agent, env, other_agent, other_env, obs, steps=4):
 def test_copied_agent_on_a_mujoco_env_continues_exactly(env_id, name, how):
     mujoco_env = gym.make(env_id)
     obs, _ = mujoco_env.reset(seed=1)
-    keywords = {"reference": False, "gradients": "finite_difference"} if "Walker" in env_id else {}
+    keywords = {"reference": False, "gradient_model": "finite_difference"} if "Walker" in env_id else {}
     agent = make_agent(name, mujoco_env, num_samples=8, horizon=3, nthread=1, **keywords)
     for _ in range(3):
         action, _ = agent.predict(obs)

@@ -127,7 +127,7 @@ def test_planning_leaves_the_env_unchanged(name):
 
 def test_hopper_example_from_the_issue():
     env = gym.make("Hopper-v5")
-    agent = SOPPIAgent(env, cost=soppi_gym.costs.hopper_forward, gradients="finite_difference",
+    agent = SOPPIAgent(env, cost=soppi_gym.costs.hopper_forward, gradient_model="finite_difference",
                        num_samples=16, horizon=8, nthread=1)
     obs, _ = env.reset(seed=0)
     action, _ = agent.predict(obs)
@@ -291,7 +291,7 @@ def test_baselines_autograd_mode_runs_on_mujoco_with_finite_differences(agent_cl
     action, _ = agent.predict(obs)
     assert np.all(np.isfinite(action)) and action.shape == (1,)
     with pytest.raises(ValueError, match=r"needs a differentiable model.*finite_difference"):
-        agent_class(env, grad_mode="autograd", gradients="autograd", nthread=1)
+        agent_class(env, grad_mode="autograd", gradient_model="autograd", nthread=1)
 
 
 def test_evaluate_policy_on_a_mujoco_vec_env():
@@ -330,7 +330,7 @@ def test_learned_weights_load_and_give_gradients(pendulum_model):
     torch.testing.assert_close(loaded.step(x, u), model.step(x, u))
     assert "model_mse" in loaded.extra
     env = gym.make("InvertedPendulum-v5")
-    agent = SOPPIAgent(env, gradients="learned", gradient_weights=str(path), num_samples=16, horizon=5, nthread=1)
+    agent = SOPPIAgent(env, gradient_model="learned", gradient_weights=str(path), num_samples=16, horizon=5, nthread=1)
     obs, _ = env.reset(seed=0)
     assert np.all(np.isfinite(agent.predict(obs)[0]))
     assert isinstance(agent.planner.gradient_model, SurrogateGradientDynamics)
@@ -353,9 +353,9 @@ def test_bad_weights_files_raise_naming_the_file_and_the_mismatch(pendulum_model
     with pytest.raises(WeightsError, match=r"other.pt is not a"):
         RecurrentDynamicsModel.load(other)
     with pytest.raises(WeightsError, match="nx=4"):
-        SOPPIAgent(gym.make("Hopper-v5"), gradients="learned", gradient_weights=str(path), nthread=1)
+        SOPPIAgent(gym.make("Hopper-v5"), gradient_model="learned", gradient_weights=str(path), nthread=1)
     with pytest.raises(ValueError, match="gradient_weights"):
-        SOPPIAgent(gym.make("Hopper-v5"), gradients="learned", nthread=1)
+        SOPPIAgent(gym.make("Hopper-v5"), gradient_model="learned", nthread=1)
 
 
 # -- control on the real simulator ----------------------------------------------------------------------

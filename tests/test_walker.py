@@ -87,7 +87,7 @@ def test_tracker_rolls_the_reference_forward_from_the_current_state(small_refere
     for _ in range(5):
         obs, *_ = env.step(env.action_space.sample())
     H = 6
-    agent = MPPIAgent(env, reference=small_reference, num_samples=8, horizon=H, nthread=1, gradients=None)
+    agent = MPPIAgent(env, reference=small_reference, num_samples=8, horizon=H, nthread=1, gradient_model=None)
     tracker = agent.reference
     assert isinstance(tracker, ReferenceTracker)
     # the reference's own closed-loop rollout in a copy of the real env

@@ -22,7 +22,7 @@ from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.callable import as_cost
 from soppi_gym.envs import get_planning_task  # (the package: importing it registers the MuJoCo task provider)
 from soppi_gym.envs.wrappers import real_array
-from soppi_gym.models.gradients import GRADIENT_SOURCES, resolve_gradient_model
+from soppi_gym.models.gradients import GRADIENT_MODELS, resolve_gradient_model
 
 __all__ = ["MPCAgent"]
 
@@ -40,13 +40,13 @@ class MPCAgent:
             function ``cost(x_next [K, nx], u [K, nu]) -> [K]``; for MuJoCo envs ``x = [qpos, qvel]``
             (plus ``act`` when the model has activations).
         terminal_cost: with a cost function, an optional ``terminal_cost(x_H [K, nx]) -> [K]``.
-        gradients: where gradients come from, for the planners that use them (SOPPI, and the baselines'
-            ``grad_mode="autograd"``; MPPI ignores it): ``"autograd"`` (through a differentiable model;
+        gradient_model: the model derivatives are taken through, for the planners that use them (SOPPI, and
+            the baselines' ``grad_mode="autograd"``; MPPI ignores it): ``"autograd"`` (through a differentiable model;
             the default when the model is differentiable), ``"finite_difference"`` (perturbed steps of
             the model itself, e.g. MuJoCo; the default otherwise), ``"learned"`` (a learned one-step
             model, see ``gradient_weights``), or a differentiable model object. States and costs always
-            come from ``model``; only the derivatives come from the gradient source.
-        gradient_weights: with ``gradients="learned"``, the weights file of a learned model
+            come from ``model``; only the derivatives come from the gradient model. (Renamed from ``gradients=``.)
+        gradient_weights: with ``gradient_model="learned"``, the weights file of a learned model
             (``python -m soppi_gym.train_dynamics``).
         nthread: threads of the MuJoCo rollouts (default: the CPU cores available).
         reference: a reference policy the plan tracks (see :mod:`soppi_gym.agents.reference`): a path to
@@ -76,7 +76,7 @@ class MPCAgent:
         model: Dynamics | None = None,
         cost: Cost | Callable[..., Any] | None = None,
         terminal_cost: Callable[..., Any] | None = None,
-        gradients: str | Dynamics | None = None,
+        gradient_model: str | Dynamics | None = None,
         gradient_weights: str | None = None,
         nthread: int | None = None,
         reference: Any = None,
@@ -88,6 +88,9 @@ class MPCAgent:
         planner_kwargs: dict[str, Any] | None = None,
         **hyperparameters: Any,
     ) -> None:
+        if "gradients" in hyperparameters:
+            raise TypeError("gradients= is now gradient_model= (the model derivatives are taken through: "
+                            f"one of {GRADIENT_MODELS} or a differentiable model)")
         if cost is not None or terminal_cost is not None:
             if cost is None:
                 raise ValueError("terminal_cost= needs a running cost function as cost=")
@@ -104,8 +107,8 @@ class MPCAgent:
         self.reference = self._make_reference(reference, reference_weight, task, trust_pickle)
         if self.reference is not None:
             self.cost = self.reference.wrap_cost(self.cost)
-        if gradients is None and task is not None and task.gradients is not None and model is None:
-            gradients = task.gradients
+        if gradient_model is None and task is not None and task.gradient_model is not None and model is None:
+            gradient_model = task.gradient_model
             gradient_weights = gradient_weights if gradient_weights is not None else task.gradient_weights
         self.observation_space = observation_space or getattr(env, "observation_space", None)
         self.action_space = action_space or getattr(env, "action_space", None)
@@ -123,10 +126,10 @@ class MPCAgent:
         planner_kwargs = dict(planner_kwargs or {})
         if self.planner_class.config_uses_gradients(config) and "gradient_model" not in planner_kwargs:
             planner_kwargs["gradient_model"] = resolve_gradient_model(
-                gradients, self.model, config, env=env, weights=gradient_weights
+                gradient_model, self.model, config, env=env, weights=gradient_weights
             )
-        elif isinstance(gradients, str) and gradients not in GRADIENT_SOURCES:
-            raise ValueError(f"gradients must be one of {GRADIENT_SOURCES} or a model, got {gradients!r}")
+        elif isinstance(gradient_model, str) and gradient_model not in GRADIENT_MODELS:
+            raise ValueError(f"gradient_model must be one of {GRADIENT_MODELS} or a model, got {gradient_model!r}")
         self.planner = self.planner_class(config, self.model, self.cost, **planner_kwargs)
         if self.reference is not None:
             self.reference.attach(self.planner)

@@ -61,7 +61,8 @@ class PlanningTask:
             PPO gait installed in ``assets/reference/walker2d/``), or None. The task names it; the agent
             builds the tracker (:class:`~soppi_gym.agents.reference.ReferenceTracker`).
         reference_weight: R of the default reference's tracking term (None: the agent's default).
-        gradients, gradient_weights: the task's default gradient source and learned-model weights
+        gradient_model, gradient_weights: the task's default gradient model (``"autograd"``, ``"finite_difference"``,
+            ``"learned"``) and learned-model weights
             (the walker: ``"learned"`` with the shipped model), used when the agent is given none.
     """
 
@@ -73,7 +74,7 @@ class PlanningTask:
     observation_from_state: Callable[[Any], Any] | None = None
     reference: str | None = None
     reference_weight: float | None = None
-    gradients: str | None = None
+    gradient_model: str | None = None
     gradient_weights: str | None = None
 
 

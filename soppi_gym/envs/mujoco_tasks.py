@@ -156,4 +156,4 @@ def _add_walker_defaults(task: PlanningTask, env: Any) -> None:
     # shipped reference is a pickle-free export (assets/reference/walker2d/policy.json): no trust_pickle needed
     task.reference, task.reference_weight = "walker2d", WALKER_REFERENCE_WEIGHT
     if SHIPPED_WALKER_DYNAMICS.is_file():
-        task.gradients, task.gradient_weights = "learned", str(SHIPPED_WALKER_DYNAMICS)
+        task.gradient_model, task.gradient_weights = "learned", str(SHIPPED_WALKER_DYNAMICS)

@@ -53,7 +53,7 @@ DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "stein_mpc": "Stein MPC", "sv
 """How reports name each agent."""
 
 _NOT_HYPERPARAMETERS = ("name", "label")
-_AGENT_KEYS = ("gradients", "gradient_weights", "nthread", "reference", "reference_weight",
+_AGENT_KEYS = ("gradient_model", "gradient_weights", "nthread", "reference", "reference_weight",
                "trust_pickle")  # agent keywords, not planner fields
 _SB3_KEYS = ("path", "algo", "vecnormalize", "deterministic", "device", "seed", "trust_pickle")
 _FIRST_ACTION_STEPS = (0, 25, 50, 100)  # t = 0, 0.5, 1, 2 s at dt = 0.02

@@ -1,5 +1,5 @@
 # `python -m soppi_gym.train_dynamics env=walker2d num_steps=50000`: record simulator transitions,
-# train the recurrent one-step model used for gradients (gradients=learned), report its held-out
+# train the recurrent one-step model used for gradients (gradient_model=learned), report its held-out
 # one-step error against the zero-change baseline, and save dynamics.pt + train_result.json.
 defaults:
   - env: inverted_pendulum

@@ -1,4 +1,4 @@
-"""Choosing where a planner's gradients come from: ``gradients="autograd" | "finite_difference" |
+"""Choosing where a planner's gradients come from: ``gradient_model="autograd" | "finite_difference" |
 "learned"`` (or a model object), turned into the differentiable ``gradient_model`` the planners take.
 
 States and costs always come from the rollout model; the gradient model only supplies derivatives:
@@ -6,7 +6,7 @@ autograd through the model itself (analytic models), finite differences of the m
 (:class:`~soppi_gym.core.gradients.FiniteDifferenceDynamics`, for simulators such as MuJoCo, RK4
 included), or a learned one-step model (:class:`~soppi_gym.models.learned.RecurrentDynamicsModel`)
 whose derivatives ride on the simulator's values
-(:class:`~soppi_gym.core.gradients.SurrogateGradientDynamics`). Gaussian noise on the gradients is a
+(:class:`~soppi_gym.core.gradients.SurrogateGradientDynamics`). Gaussian noise on the choice is a
 planner setting (``gradient_noise_std``).
 """
 
@@ -19,10 +19,10 @@ from soppi_gym.core import Dynamics, PlannerConfig
 from soppi_gym.core.gradients import FiniteDifferenceDynamics, SurrogateGradientDynamics
 from soppi_gym.models.learned import RecurrentDynamicsModel
 
-__all__ = ["GRADIENT_SOURCES", "resolve_gradient_model"]
+__all__ = ["GRADIENT_MODELS", "resolve_gradient_model"]
 
-GRADIENT_SOURCES = ("autograd", "finite_difference", "learned")
-"""The names ``gradients=`` accepts."""
+GRADIENT_MODELS = ("autograd", "finite_difference", "learned")
+"""The names ``gradient_model=`` accepts."""
 
 
 def _env_ids(env: Any) -> tuple[str, ...] | None:
@@ -34,7 +34,7 @@ def _env_ids(env: Any) -> tuple[str, ...] | None:
 
 
 def resolve_gradient_model(
-    gradients: str | Dynamics | None,
+    choice: str | Dynamics | None,
     model: Dynamics,
     config: PlannerConfig,
     env: Any = None,
@@ -44,39 +44,40 @@ def resolve_gradient_model(
     """The differentiable model a planner takes its gradients through.
 
     Args:
-        gradients: ``"autograd"``, ``"finite_difference"``, ``"learned"``, a differentiable model, or None
+        choice: ``"autograd"``, ``"finite_difference"``, ``"learned"``, a differentiable model, or None
             (autograd when ``model`` is differentiable, finite differences otherwise).
         model: the rollout model.
         config: the planner's config (its action bounds keep the finite differences inside the box).
         env: the env, whose id a learned model's file must match.
-        weights: the learned model's weights file (``gradients="learned"``).
+        weights: the learned model's weights file (``gradient_model="learned"``).
         finite_difference_eps: the perturbation of the finite differences.
 
     Raises:
         ValueError: for an unknown name, ``"autograd"`` on a model that is not differentiable, or
             ``"learned"`` without a weights file.
     """
-    if gradients is None:
-        gradients = "autograd" if getattr(model, "differentiable", False) else "finite_difference"
-    if not isinstance(gradients, str):
-        if not getattr(gradients, "differentiable", False):
-            raise ValueError("gradients= must be one of "
-                             f"{GRADIENT_SOURCES} or a differentiable model (its .differentiable is False)")
-        return gradients if gradients is model else SurrogateGradientDynamics(model, gradients)
-    if gradients == "autograd":
+    if choice is None:
+        choice = "autograd" if getattr(model, "differentiable", False) else "finite_difference"
+    if not isinstance(choice, str):
+        if not getattr(choice, "differentiable", False):
+            raise ValueError("gradient_model= must be one of "
+                             f"{GRADIENT_MODELS} or a differentiable model (its .differentiable is False)")
+        return choice if choice is model else SurrogateGradientDynamics(model, choice)
+    if choice == "autograd":
         if not getattr(model, "differentiable", False):
             raise ValueError(
-                f"gradients='autograd' needs a differentiable model, and {type(model).__name__} is not; use "
-                "gradients='finite_difference' or gradients='learned' (with gradient_weights=)"
+                f"gradient_model='autograd' needs a differentiable model, and {type(model).__name__} is not; use "
+                "gradient_model='finite_difference' or gradient_model='learned' (with gradient_weights=)"
             )
         return model
-    if gradients == "finite_difference":
+    if choice == "finite_difference":
         return FiniteDifferenceDynamics(model, finite_difference_eps, action_high=config.action_high)
-    if gradients == "learned":
+    if choice == "learned":
         if weights is None:
             raise ValueError(
-                "gradients='learned' needs gradient_weights= (a file from python -m soppi_gym.train_dynamics env=...)"
+                "gradient_model='learned' needs gradient_weights= (a file from python -m soppi_gym.train_dynamics "
+                "env=...)"
             )
         learned = RecurrentDynamicsModel.load(weights, nx=model.nx, nu=model.nu, env_id=_env_ids(env))
         return SurrogateGradientDynamics(model, learned.to(config.device))
-    raise ValueError(f"gradients must be one of {GRADIENT_SOURCES} or a differentiable model, got {gradients!r}")
+    raise ValueError(f"gradient_model must be one of {GRADIENT_MODELS} or a differentiable model, got {choice!r}")

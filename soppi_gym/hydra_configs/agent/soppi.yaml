@@ -19,8 +19,8 @@ likelihood_scale: null  # α of the driving term
 bandwidth: null         # RBF bandwidth (null: median heuristic)
 median_subsample: null  # particles the median heuristic looks at
 gradient_noise_std: null  # std of Gaussian noise added to every gradient (the paper's noisy trials)
-gradients: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
-gradient_weights: null  # the learned model's weights file (gradients=learned)
+gradient_model: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
+gradient_weights: null  # the learned model's weights file (gradient_model=learned)
 nthread: null           # MuJoCo rollout threads (null: the CPU cores)
 reference: null         # reference policy the plan tracks: a pickle-free export folder (train_sb3's run folder), an SB3 .zip with trust_pickle=true, or false (null: the task's; walker: the shipped PPO)
 reference_weight: null  # R of the tracking term (null: the task's, else 0.1)

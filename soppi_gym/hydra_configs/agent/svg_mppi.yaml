@@ -21,8 +21,8 @@ optimizer: null         # "sgd" or "adam" (null: sgd score / adam autograd)
 guide_noise_sigma: null
 sigma_range: null       # [lo, hi] × σ clamp of the fitted sampling std
 prior_weight: null      # α of the nominal prior term
-gradients: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
-gradient_weights: null  # the learned model's weights file (gradients=learned)
+gradient_model: null         # "autograd" | "finite_difference" | "learned" (null: autograd if the model is differentiable, else finite differences)
+gradient_weights: null  # the learned model's weights file (gradient_model=learned)
 nthread: null           # MuJoCo rollout threads (null: the CPU cores)
 reference: null         # reference policy the plan tracks: a pickle-free export folder (train_sb3's run folder), an SB3 .zip with trust_pickle=true, or false (null: the task's; walker: the shipped PPO)
 reference_weight: null  # R of the tracking term (null: the task's, else 0.1)
