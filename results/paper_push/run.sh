@@ -2,7 +2,7 @@
 # The pushing task (the paper's Table II) as run for results/paper_push/report.md, at the paper's size:
 # K=1000, H=10 pushes, the gradient baselines at their 100 iterations per step, 20 paired seeds, 20 pushes
 # per trial, with and without Gaussian noise on the gradients (std gradient_noise, see the report).
-# The tuning budget, run once before on seeds 100-103 (results in PANDA_PUSH_HYPERPARAMETERS' docstring):
+# The tuning budget, run once before on seeds 100-103 (results in soppi_gym/envs/defaults/panda_push.py):
 #   python -m soppi_gym +experiment=tune_push agent=mppi 'agent.noise_sigma=[0.15,0.15,0.1],[0.3,0.3,0.2],[0.5,0.5,0.3]' \
 #     'agent.temperature=0.01,0.1,1.0'
 #   python -m soppi_gym +experiment=tune_push agent=soppi 'agent.svgd_step_size=0.01,0.1,1.0'

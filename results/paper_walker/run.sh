@@ -2,11 +2,11 @@
 # The reduced Table III sweep that runs on 2 CPU cores (~80 min with two processes), as run for
 # results/paper_walker/report.md: the paper's H=50 and planners, but K=64 instead of 1000, 6 paired seeds
 # instead of 8 (4 on the stairs), 500 steps (4 s) instead of the full 1000; the gradient baselines at 10 iterations per step; tuned values in
-# soppi_gym/envs/mujoco_tasks.py (WALKER_HYPERPARAMETERS, from +experiment=tune_walker on seed 100).
+# soppi_gym/envs/defaults/walker2d.py (from +experiment=tune_walker on seed 100).
 # Rows: the four planners, the SB3 PPO gait alone, and MPPI at K=160 (about SOPPI's time per step).
 # Then the same on the unseen stairs (4 seeds). Each sweep runs one job at a time (n_jobs=1); run two of
 # these commands side by side to use both cores, as we did. Rerunning skips finished runs.
-# The tuning budget, run once before (seed 100, 300 steps; the results are in WALKER_HYPERPARAMETERS' docstring):
+# The tuning budget, run once before (seed 100, 300 steps; the results are in soppi_gym/envs/defaults/walker2d.py):
 #   python -m soppi_gym +experiment=tune_walker agent=mppi 'agent.noise_sigma=0.2,0.3,0.5'
 #   python -m soppi_gym +experiment=tune_walker agent=soppi 'agent.svgd_step_size=0.1,0.5,2'
 set -euo pipefail
