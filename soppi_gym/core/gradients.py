@@ -104,7 +104,7 @@ def sequence_cost_gradient(
     all B·H pairs, and the cost's partial derivatives from one backward pass over the whole trajectories;
     then ``g_H = ∂C/∂x_H``, ``∂C/∂u_t = ∂C/∂u_t|explicit + J_u,tᵀ g_{t+1}``, ``g_t = ∂C/∂x_t|explicit +
     J_x,tᵀ g_{t+1}``. This takes a few small batched products per timestep instead of a backward pass
-    through an H-step graph (~6× faster on the cart-pole at H=80; :func:`sequence_cost_gradient_autograd`
+    through an H-step graph (faster: ``results/benchmarks/``; :func:`sequence_cost_gradient_autograd`
     is the plain-autograd oracle it is tested against).
 
     The bounds are applied with a straight-through clamp (forward clamped, gradient passed through), so

@@ -54,9 +54,9 @@ _LIBRARY.impl("lower_median", lambda values: values.new_empty(()), "Meta")
 def lower_median(values: Tensor) -> Tensor:
     """``values.median()`` of a non-empty 1-D tensor (the lower median, as a 0-d tensor), bit for bit.
 
-    On the CPU it is taken with NumPy's introselect (``np.partition``): ~11 µs for the 8128 pair
-    distances of the median heuristic, where ``torch.median`` takes ~65 µs on the planners' particles
-    (clamped actions give many tied distances). A NaN anywhere gives NaN, as with ``torch.median``. It is
+    On the CPU it is taken with NumPy's introselect (``np.partition``), several times faster than
+    ``torch.median`` on the planners' particles (clamped actions give many tied distances; timings in
+    ``results/benchmarks/``). A NaN anywhere gives NaN, as with ``torch.median``. It is
     the registered operator ``torch.ops.soppi_gym.lower_median``, so ``torch.compile`` calls it without a
     graph break; other devices use ``torch.median``. Not differentiable.
     """
@@ -83,7 +83,7 @@ def median_bandwidth(v: Tensor, subsample: int = 128) -> Tensor:
 
 _MAX_EXPONENT = 80.0
 """Kernel exponents are clamped to ≥ −80: exp(−80) ≈ 2e-35 is zero for every sum here, while float32
-exp of inputs below −87 (denormal results) runs ~40× slower on CPUs."""
+exp of inputs below −87 (denormal results) runs far slower on CPUs."""
 
 
 def rbf_kernel(v: Tensor, bandwidth: Tensor | float, out: Tensor | None = None) -> Tensor:

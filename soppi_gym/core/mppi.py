@@ -43,12 +43,10 @@ class MPPIConfig(PlannerConfig):
     """``torch.compile`` the planner's hot loop; off by default, results equal eager to float rounding, and
     the first step of each new (K, H, nu) shape compiles (its seconds in ``planner.compile_seconds``;
     PyTorch caches compiled code on disk, so another process compiles the same program in seconds).
-    MPPI: the rollout and costs of the whole horizon as one program (cart-pole, K=1000, H=80: ~2 ms per
-    control step against ~6 eager, after ~50 s of compiling). SOPPI: programs of ``compile_timesteps``
-    timesteps (M SVGD steps with the gradient through ``torch.func.grad``, then the dynamics step);
-    with ``kernel="binned"`` ~15 ms per control step at K=500 against ~93 eager, after ~60 s of
-    compiling; with the exact kernel ~2.5x faster at K=500 and less at larger K (its K×K kernel is
-    memory-bound either way)."""
+    MPPI: the rollout and costs of the whole horizon as one program. SOPPI: programs of
+    ``compile_timesteps`` timesteps (M SVGD steps with the gradient through ``torch.func.grad``, then the
+    dynamics step). The measured gains and compile times are on the docs' speed page and in
+    ``results/benchmarks/``."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

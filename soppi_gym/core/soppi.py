@@ -68,9 +68,8 @@ class SOPPIConfig(MPPIConfig):
     """Grid points of the binned kernel."""
     compile_timesteps: int = 4
     """With ``compile=True`` (and the default autograd gradient): timesteps per compiled program. Each call
-    of compiled code costs ~60-100 µs of guards and wrappers, so consecutive timesteps share one; the
-    compile time grows with it (cart-pole, binned kernel, K=500, H=80: 1 / 2 / 4 / 8 timesteps gave
-    21.3 / 18.9 / 15.1 / 15.8 ms per control step after 35 / 42 / 60 / 92 s of compiling)."""
+    of compiled code pays a fixed cost of guards and wrappers, so consecutive timesteps share one; the
+    compile time grows with it (4 was measured as the knee: ``results/benchmarks/``)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
