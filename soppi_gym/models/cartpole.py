@@ -167,8 +167,8 @@ class CartPoleDynamics:
 
         The result is column-major (a transposed [4, K] buffer): each state component is contiguous, so
         the next step's ``unbind`` yields contiguous rows; under ``torch.compile`` this is what lets
-        inductor vectorise the step (interleaved [K, 4] loads and stores compile to scalar loops, ~5×
-        slower)."""
+        inductor vectorise the step (interleaved [K, 4] loads and stores compile to scalar loops, several
+        times slower)."""
         return torch.stack(self._advance(*x.unbind(1), u[:, 0]), dim=0).T
 
     def rollout(self, x0: Tensor, actions: Tensor) -> Tensor:
