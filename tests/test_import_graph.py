@@ -16,7 +16,7 @@ are refused (they hide edges: move the shared code down instead); third-party im
 allowed only with a comment on their line or the line above saying why (an optional or heavy package).
 A bare ``import soppi_gym`` (the package itself, for its ``__file__`` or ``__version__``; Python has run it
 before any of its modules) is allowed from any layer, and still counts for cycles. Imports under
-``if TYPE_CHECKING:`` (annotations only; they never run) must respect the layers but do not count for cycles.
+``if TYPE_CHECKING:`` count like any other: a cycle in annotations is still a cycle.
 """
 
 from __future__ import annotations
@@ -145,7 +145,7 @@ def _cycles(edges: list[Edge]) -> list[list[str]]:
     """The strongly connected components with more than one module (or a module importing itself)."""
     graph: dict[str, set[str]] = {module: set() for module in MODULES}
     for edge in edges:
-        if edge.target in graph and not edge.type_only:
+        if edge.target in graph:
             graph[edge.source].add(edge.target)
     index: dict[str, int] = {}
     low: dict[str, int] = {}
@@ -231,5 +231,5 @@ def test_the_checks_catch_a_cycle_and_an_upward_import():
     up = Edge("soppi_gym.core.types", "soppi_gym.envs", 1, False, False, False)
     down = Edge("soppi_gym.envs", "soppi_gym.core.types", 1, False, False, False)
     assert _cycles([up, down]) == [["soppi_gym.core.types", "soppi_gym.envs"]]
-    assert _cycles([dataclasses.replace(up, type_only=True), down]) == []  # annotations only: no runtime cycle
+    assert _cycles([dataclasses.replace(up, type_only=True), down])  # a cycle in annotations counts too
     assert layer(up.target) > layer(up.source)

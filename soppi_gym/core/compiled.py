@@ -22,17 +22,13 @@ import logging
 import time
 import warnings
 from collections.abc import Iterator
-from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 
 from soppi_gym.core.gradients import AutogradGradient, gradient_noise
+from soppi_gym.core.planner import Planner
 from soppi_gym.core.rollout import rollout_costs, running_cost
-
-if TYPE_CHECKING:
-    from soppi_gym.core.mppi import MPPIPlanner
-    from soppi_gym.core.soppi import SOPPIPlanner
 
 __all__ = ["RECOMPILE_LIMIT", "CompiledMPPI", "CompiledSOPPI", "compiling"]
 
@@ -68,7 +64,7 @@ class CompiledMPPI:
         planner: the MPPI planner (its dynamics and cost).
     """
 
-    def __init__(self, planner: MPPIPlanner) -> None:
+    def __init__(self, planner: Planner) -> None:
         self.dynamics, self.cost = planner.dynamics, planner.cost
         self.seconds: dict[tuple[int, ...], float] = {}
         """Seconds of the first (compiling) call per sample shape (K, H, nu)."""
@@ -110,7 +106,7 @@ class CompiledSOPPI:
             compiled.
     """
 
-    def __init__(self, planner: SOPPIPlanner) -> None:
+    def __init__(self, planner: Planner) -> None:
         self.planner = planner
         self.seconds: dict[tuple[int, ...], float] = {}
         """Seconds of the first (compiling) rollout per sample shape (K, H, nu)."""
