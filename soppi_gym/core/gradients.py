@@ -89,8 +89,11 @@ class AutogradGradient:
             loss = running_cost(self.cost, x_next, u, t, x)
             if t == self.horizon - 1:
                 loss = loss + self.cost.terminal(x_next)
-            (grad,) = torch.autograd.grad(loss.sum(), u)
-        return grad
+            total = loss.sum()
+            if not total.requires_grad:  # a cost that depends on neither the state nor the action
+                return torch.zeros_like(u)
+            (grad,) = torch.autograd.grad(total, u, allow_unused=True)
+        return torch.zeros_like(u) if grad is None else grad  # a missing gradient is a zero gradient
 
 
 def sequence_cost_gradient(
