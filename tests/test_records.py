@@ -305,3 +305,78 @@ def test_the_joblib_sweep_counts_its_jobs_and_summarises_failures(tmp_path):
     assert "sweep finished: 4 jobs, 2 ran, 0 skipped, 2 failed" in out
     assert out.count("failed: ") >= 2 and "episode_steps must be a positive integer" in out
     assert len(list((tmp_path / "multirun" / "pool").rglob("result.json"))) == 2  # the two good jobs ran
+
+
+# -- review findings: no stale or lost record -----------------------------------------------------------------------
+def test_a_rerun_under_changed_defaults_is_its_own_row_not_a_duplicate(tmp_path):
+    cfg = _compose([*TINY, "episode_steps=3"])
+    execute_run(cfg, tmp_path / "run")
+    record = json.loads((tmp_path / "run" / "result.json").read_text())
+    record["planner_config"]["temperature"] = 123.0  # as if a tuned default had changed since
+    (tmp_path / "run" / "result.json").write_text(json.dumps(record))
+    assert execute_run(cfg, tmp_path / "run").run_dir == tmp_path / "run_1"
+    text = write_report(tmp_path, figures=False).read_text()
+    assert "duplicate" not in text and "2 complete runs in 2 rows" in text
+    # overwrite=true replaces this run's record, never the one of other settings
+    again = execute_run(_compose([*TINY, "episode_steps=3", "overwrite=true"]), tmp_path / "run")
+    assert again.run_dir == tmp_path / "run_1" and not again.skipped
+    assert json.loads((tmp_path / "run" / "result.json").read_text())["planner_config"]["temperature"] == 123.0
+
+
+def test_an_infinite_setting_is_not_the_default(tmp_path):
+    """Old code: prior_sigma=inf ("no prior") was stored as null and skipped as the default run (prior = σ)."""
+    base = ["agent=stein_mpc", "agent.num_samples=8", "agent.horizon=3", "episode_steps=2", "progress=false"]
+    execute_run(_compose(base), tmp_path)
+    infinite = execute_run(_compose([*base, "agent.prior_sigma=inf"]), tmp_path)
+    assert not infinite.skipped and infinite.run_dir == tmp_path.with_name(f"{tmp_path.name}_1")
+    assert infinite.record["planner_config"]["prior_sigma"] == "inf"
+    assert infinite.record["config"]["agent"]["prior_sigma"] == "inf"
+
+
+def test_a_damaged_record_of_other_settings_is_never_overwritten(tmp_path):
+    cfg = _compose([*TINY, "episode_steps=2"])
+    execute_run(cfg, tmp_path / "run")
+    record = json.loads((tmp_path / "run" / "result.json").read_text())
+    record["schema_version"] = 99  # a record of a newer soppi_gym
+    record["identity"]["episode_steps"] = 7
+    (tmp_path / "run" / "result.json").write_text(json.dumps(record))
+    assert execute_run(cfg, tmp_path / "run").run_dir == tmp_path / "run_1"
+    assert json.loads((tmp_path / "run" / "result.json").read_text())["schema_version"] == 99
+    legacy = {k: v for k, v in record.items() if k not in ("identity", "schema_version")}
+    legacy["config"] = {k: v for k, v in record["config"].items() if k != "seed"}  # no seed to derive one from
+    (tmp_path / "legacy" / "result.json").parent.mkdir()
+    (tmp_path / "legacy" / "result.json").write_text(json.dumps(legacy))
+    assert select_run_dir(tmp_path / "legacy", run_identity(cfg)) == tmp_path / "legacy_1"
+
+
+def test_a_retrained_file_at_the_same_path_is_another_run(tmp_path):
+    weights = tmp_path / "model.pt"
+    weights.write_bytes(b"one")
+    config = {"agent": {"name": "soppi", "gradient_weights": str(weights)}, "env": {"name": "e"}, "seed": 0}
+    first = run_identity(config)
+    weights.write_bytes(b"two")
+    assert run_identity(config) != first and first["files"]["gradient_weights"]
+
+
+def test_records_are_readable_by_others_sharing_the_folder(tmp_path):
+    path = write_json_atomic(tmp_path / "r.json", {"a": 1})
+    assert path.stat().st_mode & 0o044  # group/other read, as the umask allows (mkstemp alone gives 0600)
+
+
+def test_rendering_a_record_from_elsewhere_does_not_run_its_code(tmp_path, capsys):
+    """Old code: a result.json whose env.kwargs held {_target_: builtins.print} printed when rendered."""
+    from soppi_gym.experiments.app import check_untrusted_env_config
+    from soppi_gym.experiments.render import main as render_main
+
+    evil = {"id": "soppi_gym/Walker2dStairs-v0", "name": "walker2d_stairs",
+            "kwargs": {"x": {"_target_": "builtins.print", "_args_": ["PWNED"]}}}
+    with pytest.raises(ValueError, match="_target_"):
+        check_untrusted_env_config(evil)
+    with pytest.raises(ValueError, match="not a registered"):
+        check_untrusted_env_config({"id": "os:system"})
+    record = {"status": "complete", "label": "x", "seed": 0, "dt": 0.008, "metrics": {},
+              "config": {"agent": {"name": "mppi"}, "env": evil}, "series": {"state": [[0.0] * 18]}}
+    write_json_atomic(tmp_path / "result.json", record)
+    with pytest.raises(ValueError, match="_target_"):
+        render_main([str(tmp_path / "result.json"), "--frames", "1"])
+    assert "PWNED" not in capsys.readouterr().out

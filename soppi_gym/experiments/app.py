@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import shutil
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -24,15 +25,15 @@ from omegaconf import OmegaConf
 import soppi_gym  # registers the envs
 from soppi_gym.agents import AGENTS
 from soppi_gym.agents.sb3 import SB3Agent
-from soppi_gym.experiments.identity import code_version, identity_hash, run_identity, select_run_dir
+from soppi_gym.experiments.identity import code_version, identity_hash, run_identity, select_run_dir, tag_nonfinite
 from soppi_gym.experiments.metrics import cartpole_metrics
 from soppi_gym.experiments.push_metrics import distance_errors, push_metrics
 from soppi_gym.experiments.results import RESULT_FILE, SCHEMA_VERSION, RecordError, load_result, write_result
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
 from soppi_gym.experiments.walker_metrics import torso_heights, walker_metrics
 
-__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "RunOutcome", "agent_label", "build_agent", "execute_run", "make_env",
-           "run_experiment"]
+__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "RunOutcome", "agent_label", "build_agent", "check_untrusted_env_config",
+           "execute_run", "make_env", "run_experiment"]
 
 log = logging.getLogger(__name__)
 
@@ -217,9 +218,31 @@ def _resolved(cfg: Any) -> dict[str, Any]:
     return dict(cfg)
 
 
-def make_env(env_config: Mapping[str, Any]) -> gym.Env:
+def _has_target(value: Any) -> bool:
+    if isinstance(value, Mapping):
+        return "_target_" in value or any(_has_target(v) for v in value.values())
+    return isinstance(value, (list, tuple)) and any(_has_target(v) for v in value)
+
+
+def check_untrusted_env_config(env_config: Mapping[str, Any]) -> None:
+    """Refuse an env config read from a file from elsewhere (a ``result.json``) that would run code when built:
+    a ``_target_`` node calls any Python function, and an id of the form ``module:Env`` imports any module, so
+    only ids registered with Gymnasium and plain keyword values pass (``ValueError`` otherwise)."""
+    env_id = env_config.get("id")
+    if not isinstance(env_id, str) or env_id not in gym.registry:
+        raise ValueError(f"env.id {env_id!r} is not a registered Gymnasium env; a record from elsewhere may only "
+                         "name registered envs (pass --trust if you trust the file)")
+    if _has_target(env_config.get("kwargs") or {}):
+        raise ValueError("env.kwargs holds a _target_ node, which calls arbitrary code when built; a record from "
+                         "elsewhere may not (pass --trust if you trust the file)")
+
+
+def make_env(env_config: Mapping[str, Any], *, trusted: bool = True) -> gym.Env:
     """``gym.make(env.id, **env.kwargs)``; kwargs may hold Hydra ``_target_`` nodes, instantiated first
-    (e.g. ``env.kwargs.params={_target_: soppi_gym.models.cartpole.CartPoleParams, force_max: 5.0}``)."""
+    (e.g. ``env.kwargs.params={_target_: soppi_gym.models.cartpole.CartPoleParams, force_max: 5.0}``).
+    ``trusted=False`` first applies :func:`check_untrusted_env_config` (an env config read from a file)."""
+    if not trusted:
+        check_untrusted_env_config(env_config)
     kwargs = dict(env_config.get("kwargs") or {})
     kwargs = {k: instantiate(v) if isinstance(v, Mapping) and "_target_" in v else v for k, v in kwargs.items()}
     return gym.make(env_config["id"], **kwargs)
@@ -263,7 +286,9 @@ def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
     and the resolved planner config): when ``output_dir`` holds a complete record of the same run and
     ``overwrite`` is false, nothing runs; a record of other settings is never reused, the run goes to
     ``output_dir_<n>`` instead (:func:`~soppi_gym.experiments.identity.select_run_dir`); a damaged or
-    incomplete record is redone. The record is checked against the schema and written atomically.
+    incomplete record is redone. ``overwrite`` reruns and replaces this run's record (still never one of
+    other settings). The record is checked against the schema and written atomically; non-finite config
+    values are stored as ``"inf"``/``"-inf"``/``"nan"`` (never as ``null``, which means "the default").
     """
     output_dir = Path(output_dir)
     config = _resolved(cfg)
@@ -276,12 +301,11 @@ def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
         planner_config = (dataclasses.asdict(agent.config) if dataclasses.is_dataclass(getattr(agent, "config", None))
                           else None)  # every hyperparameter as the planner uses it (the config's nulls resolved)
         identity = run_identity(config)
-        if config.get("overwrite", False):
-            run_dir = output_dir
-        else:
-            run_dir = select_run_dir(output_dir, identity, planner_config, check_planner=True)
-            if run_dir != output_dir:
-                log.warning("%s holds a record of other settings: this run goes to %s", output_dir, run_dir)
+        run_dir = select_run_dir(output_dir, identity, planner_config, check_planner=True)
+        if run_dir != output_dir:
+            log.warning("%s holds a record of other settings: this run goes to %s", output_dir, run_dir)
+            _copy_hydra_files(output_dir, run_dir)
+        if not config.get("overwrite", False):
             result_path = run_dir / RESULT_FILE
             if result_path.exists():
                 try:
@@ -294,9 +318,18 @@ def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
         record = _run(config, env, agent, seed, metric_name)
     finally:
         env.close()
-    record.update(identity=identity, identity_hash=identity_hash(identity), planner_config=planner_config)
+    record.update(identity=identity, identity_hash=identity_hash(identity),
+                  planner_config=tag_nonfinite(planner_config), config=tag_nonfinite(config))
     write_result(run_dir / RESULT_FILE, record)
     return RunOutcome(load_result(run_dir / RESULT_FILE), run_dir, skipped=False)
+
+
+def _copy_hydra_files(hydra_dir: Path, run_dir: Path) -> None:
+    # Hydra wrote its .hydra/ (this run's composed config) into the folder it chose; the record goes elsewhere
+    # (the resolved planner config differs from that folder's record), so the config goes with it
+    source = hydra_dir / ".hydra"
+    if source.is_dir() and not (run_dir / ".hydra").exists():
+        shutil.copytree(source, run_dir / ".hydra")
 
 
 def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:

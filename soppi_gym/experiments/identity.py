@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import subprocess
 from collections.abc import Mapping
 from importlib import metadata
@@ -32,7 +33,16 @@ from omegaconf import OmegaConf
 import soppi_gym
 from soppi_gym.experiments.results import RESULT_FILE, RecordError, load_record, to_jsonable
 
-__all__ = ["IDENTITY_KEYS", "code_version", "identity_hash", "record_matches", "run_identity", "select_run_dir"]
+__all__ = [
+    "IDENTITY_KEYS",
+    "code_version",
+    "file_digests",
+    "identity_hash",
+    "record_matches",
+    "run_identity",
+    "select_run_dir",
+    "tag_nonfinite",
+]
 
 log = logging.getLogger(__name__)
 
@@ -45,9 +55,54 @@ DISTRIBUTION = "soppi-gym"
 _MAX_SUFFIX = 1000  # <folder>_1 ... <folder>_999
 
 
+def tag_nonfinite(value: Any) -> Any:
+    """``value`` with non-finite floats as the strings ``"inf"``, ``"-inf"``, ``"nan"`` (JSON has none, and
+    :func:`~soppi_gym.experiments.results.to_jsonable` would make them ``null``, which in a config means "the
+    default": ``prior_sigma=inf`` must not read back as ``prior_sigma=null``)."""
+    if isinstance(value, dict):
+        return {k: tag_nonfinite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [tag_nonfinite(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        return tag_nonfinite(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
+
+
 def _canonical(value: Any) -> Any:
     # plain JSON values with sorted keys: two configs that print the same compare equal
-    return json.loads(json.dumps(to_jsonable(value), sort_keys=True, allow_nan=False))
+    return json.loads(json.dumps(to_jsonable(tag_nonfinite(value)), sort_keys=True, allow_nan=False))
+
+
+_FILE_KEYS = ("path", "gradient_weights", "reference", "vecnormalize")  # agent keys that may name files
+
+
+def _digest(path: Path) -> str | None:
+    # sha256 of a file, or of a folder's files (a pickle-free policy export); None when nothing is there
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path] if path.is_file() else []
+    if not files:
+        return None
+    sha = hashlib.sha256()
+    for file in files:
+        sha.update(file.name.encode())
+        with open(file, "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                sha.update(block)
+    return sha.hexdigest()[:16]
+
+
+def file_digests(agent_config: Mapping[str, Any]) -> dict[str, str]:
+    """Content hashes of the files an agent config names (``path``, ``gradient_weights``, ``reference``,
+    ``vecnormalize``), so a retrained model at the same path is a different run."""
+    out = {}
+    for key in _FILE_KEYS:
+        value = agent_config.get(key) if isinstance(agent_config, Mapping) else None
+        if isinstance(value, str) and value and value.lower() not in ("none", "false"):
+            digest = _digest(Path(value))
+            if digest is not None:
+                out[key] = digest
+    return out
 
 
 def package_version() -> str:
@@ -68,6 +123,9 @@ def run_identity(config: Mapping[str, Any], version: str | None = None) -> dict[
         raise ValueError(f"config is missing {missing}: expected the app's config (agent, env, seed, ...)")
     identity = {k: config.get(k) for k in IDENTITY_KEYS}
     identity["soppi_gym"] = package_version() if version is None else version
+    files = file_digests(config.get("agent") or {})
+    if files:
+        identity["files"] = files
     return _canonical(identity)
 
 
@@ -81,13 +139,31 @@ def record_matches(record: Mapping[str, Any], identity: Mapping[str, Any],
                    planner_config: Mapping[str, Any] | None = None, *, check_planner: bool = False) -> bool:
     """Whether a record was made by a run of this identity (and, with ``check_planner``, with this resolved
     planner config). Records written before identities were stored are compared through their config."""
-    stored = record.get("identity")
-    if stored is None:
-        version = (record.get("code") or {}).get("soppi_gym")
-        stored = run_identity(record["config"], version=version or "unknown")
-    if _canonical(stored) != _canonical(identity):
+    stored = _stored_identity(record)
+    if stored is None or _canonical(stored) != _canonical(identity):
         return False
     return not check_planner or _canonical(record.get("planner_config")) == _canonical(planner_config)
+
+
+def _stored_identity(record: Mapping[str, Any]) -> dict[str, Any] | None:
+    # a record's identity: stored, or for older records derived from its config (None when it has none)
+    if isinstance(record.get("identity"), dict):
+        return record["identity"]
+    config = record.get("config")
+    if not isinstance(config, dict):
+        return None
+    try:
+        return run_identity(config, version=(record.get("code") or {}).get("soppi_gym") or "unknown")
+    except ValueError:
+        return None
+
+
+def _raw_record(path: Path) -> Any:
+    # the JSON of a record that failed the schema, or None when it is not even JSON
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
 
 
 def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
@@ -102,8 +178,10 @@ def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
 
 def select_run_dir(base: str | Path, identity: Mapping[str, Any], planner_config: Mapping[str, Any] | None = None,
                    *, check_planner: bool = False) -> Path:
-    """The folder for a run: ``base`` or the first of ``base_1``, ``base_2``, ... that holds no complete record
-    or holds this run's record. A folder with a damaged record counts as free (the run redoes it)."""
+    """The folder for a run: ``base`` or the first of ``base_1``, ``base_2``, ... that holds no record, this
+    run's record, or a damaged record of this run (the run redoes it). A record that fails the schema counts as
+    this run's only when it is torn or partial (not a complete JSON record) or its own identity matches; a
+    damaged record of other settings, or of a schema this version cannot read, is never overwritten."""
     base = Path(base)
     for n in range(_MAX_SUFFIX):
         folder = base if n == 0 else base.with_name(f"{base.name}_{n}")
@@ -113,13 +191,19 @@ def select_run_dir(base: str | Path, identity: Mapping[str, Any], planner_config
         try:
             record = load_record(path).as_dict()
         except RecordError:
-            return folder
+            raw = _raw_record(path)
+            if not isinstance(raw, dict) or raw.get("status") != "complete":
+                return folder  # torn or partial: a run in flight that was killed
+            stored = _stored_identity(raw)
+            if stored is not None and _canonical(stored) == _canonical(identity):
+                return folder  # this run's record, damaged: redone
+            continue  # a damaged or newer-schema record of other settings: kept
         if record_matches(record, identity, planner_config, check_planner=check_planner):
             return folder
         if n == 0:
-            stored = record.get("identity") or run_identity(record["config"], (record.get("code") or {}).get(
-                "soppi_gym") or "unknown")
-            changed = _differences(_canonical(stored), _canonical(identity)) or ["the resolved planner config"]
+            stored = _stored_identity(record)
+            changed = (_differences(_canonical(stored), _canonical(identity)) if stored is not None else []) or [
+                "the resolved planner config"]
             log.info("%s holds a record of other settings (%s): not reusing it", folder, "; ".join(changed[:5]))
     raise ValueError(f"{base}: {_MAX_SUFFIX} folders of other settings exist; pass another folder")
 

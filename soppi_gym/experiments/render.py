@@ -17,7 +17,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from soppi_gym.experiments.app import make_env
+from soppi_gym.experiments.app import check_untrusted_env_config, make_env
 from soppi_gym.experiments.results import load_result
 
 __all__ = ["main", "render_states", "replay_pushes", "save_strip"]
@@ -98,10 +98,14 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--out", default=None, help="the PNG (default: strip.png next to the result)")
     parser.add_argument("--frames", type=int, default=6, help="number of frames (default 6)")
     parser.add_argument("--until", type=float, default=None, help="last frame time in seconds (default: the end)")
+    parser.add_argument("--trust", action="store_true",
+                        help="build the record's env even if its config would run code (_target_ nodes, module ids)")
     args = parser.parse_args(argv)
     if args.frames < 1:
         parser.error("--frames must be >= 1")
     record = load_result(args.result)
+    if not args.trust:  # a result.json may come from elsewhere: building its env must not run its code
+        check_untrusted_env_config(record["config"]["env"])
     if (record["config"]["env"].get("metrics")) == "push":
         return _push_strip(record, args)
     states = np.asarray(record["series"]["state"], dtype=np.float64)

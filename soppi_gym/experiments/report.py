@@ -124,10 +124,15 @@ def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def _settings(run: dict[str, Any]) -> dict[str, Any]:
     # everything that defines a row, flattened to dotted keys: the agent's settings but its seed and label,
-    # the env, the episode length
+    # the env, the episode length, and what the identity adds (the resolved planner config, the package
+    # version, the files' contents), so a rerun under changed defaults is a row of its own, never a duplicate
     config = run["config"]
     agent = {k: v for k, v in config.get("agent", {}).items() if k not in ("seed", "label")}
-    return _flatten({**agent, "env": config.get("env") or {}, "episode_steps": config.get("episode_steps")})
+    planner = {k: v for k, v in (run.get("planner_config") or {}).items() if k != "seed"}
+    identity = run.get("identity") or {}
+    extra = {"planner": planner, "version": identity.get("soppi_gym"), "files": identity.get("files")}
+    return _flatten({**agent, "env": config.get("env") or {}, "episode_steps": config.get("episode_steps"),
+                     **{k: v for k, v in extra.items() if v}})
 
 
 def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
@@ -148,7 +153,8 @@ def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
         split: dict[str, list[dict[str, Any]]] = defaultdict(list)
         for run, s in zip(members, settings, strict=True):
             # the keys this row sets (null means the default, left out), e.g. "svgd_step_size=2.0"
-            shown = [k for k in varying if s.get(k) is not None and not k.endswith("_target_")]
+            shown = [k for k in varying if s.get(k) is not None and not k.endswith("_target_")
+                     and not (k.startswith("planner.") and k[len("planner."):] in varying)]  # said once
             suffix = ", ".join(f"{k}={s[k]}" for k in shown)
             split[f"{label}, {suffix}" if suffix else label].append(run)
         rows.extend(Row(name, group) for name, group in split.items())

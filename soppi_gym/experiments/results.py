@@ -280,6 +280,12 @@ def to_jsonable(value: Any) -> Any:
     return value
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_json_atomic(path: str | Path, record: Any) -> Path:
     """Write ``record`` as JSON to ``path`` through a temporary file in the same folder and a rename,
     so a reader (or a killed sweep) never sees a half-written file."""
@@ -287,6 +293,7 @@ def write_json_atomic(path: str | Path, record: Any) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would hide the record from others sharing the folder
         with os.fdopen(fd, "w") as handle:
             json.dump(to_jsonable(record), handle, allow_nan=False)
             handle.flush()
