@@ -51,7 +51,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, dict]:
         metrics[name] = {
             **cartpole_metrics(episode.states, episode.dt),
             "ms_per_step": float(np.median(episode.plan_seconds) * 1e3),
-            **{f"svgd_{key}_newton": float(np.mean(values)) for key, values in episode.extras.items()},
+            **{f"svgd_{key}_newton": float(np.mean(values)) for key, values in episode.extras.items()
+               if key.endswith("_step")},  # SOPPI's driving_step/repulsive_step, not λ and ESS
         }
         sigma = agent.config.noise_sigma
     env.close()

@@ -115,7 +115,7 @@ def test_soppi_svgd_moves_the_samples(env, small, update):
     assert mean_move <= extras["driving_step"] + extras["repulsive_step"] + 1e-6  # triangle inequality
     mppi = MPPIAgent(env, seed=1, **small)
     mppi.predict(env.reset()[0])
-    assert mppi.last_diagnostics.extras == {}
+    assert set(mppi.last_diagnostics.extras) == {"temperature", "ess"}  # MPPI records only its λ and ESS
 
 
 def test_episode_start_resets_the_warm_start(env, small):

@@ -26,7 +26,13 @@ from soppi_gym.core.types import (
     PlanState,
     UpdateRule,
 )
-from soppi_gym.core.weighting import mppi_update, mppi_weights, weighted_update
+from soppi_gym.core.weighting import (
+    adaptive_temperature,
+    effective_sample_size,
+    mppi_update,
+    mppi_weights,
+    weighted_update,
+)
 
 __all__ = [
     "AutogradGradient",
@@ -47,9 +53,11 @@ __all__ = [
     "SteinMPCConfig",
     "SteinMPCPlanner",
     "UpdateRule",
+    "adaptive_temperature",
     "check_plan_state",
     "clamp_actions",
     "clamp_or_keep",
+    "effective_sample_size",
     "median_bandwidth",
     "mppi_update",
     "mppi_weights",

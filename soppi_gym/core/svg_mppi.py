@@ -49,7 +49,7 @@ from soppi_gym.core.types import (
     PlanState,
     UpdateRule,
 )
-from soppi_gym.core.weighting import finite_costs, mppi_update, mppi_weights
+from soppi_gym.core.weighting import effective_sample_size, finite_costs, mppi_update, mppi_weights
 
 __all__ = ["SVGMPPIConfig", "SVGMPPIPlanner"]
 
@@ -195,7 +195,10 @@ class SVGMPPIPlanner(Planner):
             action = new_plan[0].clone()
             next_guide = clamp_actions(shift_plan(guide), self.action_low, self.action_high)
         diagnostics = PlanDiagnostics(samples=samples, noise=noise, costs=costs, weights=weights, plan=new_plan,
-                                      extras={"guide": guide, "prior_mean": prior_mean, "sampling_sigma": sigma})
+                                      extras={"guide": guide, "prior_mean": prior_mean, "sampling_sigma": sigma,
+                                              "temperature": torch.tensor(cfg.temperature, dtype=costs.dtype,
+                                                                          device=costs.device),
+                                              "ess": effective_sample_size(weights)})
         return action, self._new_state(next_nominal, generator, plan_state.step + 1, diagnostics,
                                        carry={"guide": next_guide})
 

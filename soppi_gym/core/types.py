@@ -224,6 +224,8 @@ class PlanDiagnostics:
     the mean absolute action change per SVGD step from each term, ``ε |φ_driving|`` and
     ``ε |φ_repulsive|``, averaged over particles, timesteps and SVGD steps. Stein MPC: ``"particles"``
     [N, H, nu] and ``"particle_weights"`` [N] (the candidate first actions are ``particles[:, 0]``).
+    MPPI, SOPPI and SVG-MPPI: ``"temperature"`` (0-d, the λ of the weights, fixed or adaptive) and ``"ess"``
+    (0-d, their effective sample size ``(Σ w)² / Σ w²``).
     """
 
     samples: Tensor

@@ -6,6 +6,7 @@ num_samples: null       # K
 horizon: null           # H
 noise_sigma: null       # σ of the action noise (a number or one per action dim)
 temperature: null       # λ
+target_ess: null        # null: the fixed temperature; a fraction in (0, 1]: λ chosen each step so the weights' ESS is that fraction of K
 action_low: null        # bounds (null: the env's action space)
 action_high: null
 device: cpu

@@ -6,6 +6,7 @@ num_samples: null
 horizon: null
 noise_sigma: null
 temperature: null
+target_ess: null        # null: the fixed temperature; a fraction in (0, 1]: λ chosen each step so the weights' ESS is that fraction of K
 action_low: null
 action_high: null
 device: cpu
