@@ -56,9 +56,9 @@ def test_autograd_mode_defaults_to_adam_and_score_mode_to_plain_steps():
 
     for planner_class, config_class in ((SteinMPCPlanner, SteinMPCConfig), (SVGMPPIPlanner, SVGMPPIConfig)):
         for mode, expected in (("score", "sgd"), ("autograd", "adam")):
-            config = config_class(grad_mode=mode, horizon=5)
+            config = config_class(grad_mode=mode, horizon=5, noise_sigma=1.0)
             planner = planner_class(config, CartPoleDynamics(), cartpole_swingup_cost())
             assert planner.optimizer == expected
-        planner = planner_class(config_class(grad_mode="autograd", optimizer="sgd", horizon=5), CartPoleDynamics(),
-                                cartpole_swingup_cost())
+        config = config_class(grad_mode="autograd", optimizer="sgd", horizon=5, noise_sigma=1.0)
+        planner = planner_class(config, CartPoleDynamics(), cartpole_swingup_cost())
         assert planner.optimizer == "sgd"

@@ -45,7 +45,7 @@ def _planner(name):
 ])
 def test_planners_say_whether_they_use_gradients_before_and_after_they_exist(planner_class, config, expected):
     assert planner_class.config_uses_gradients(config) is expected
-    small = type(config)(**{**config.__dict__, "num_samples": 8, "horizon": 3})
+    small = type(config)(**{**config.__dict__, "num_samples": 8, "horizon": 3, "noise_sigma": 1.0})
     assert planner_class(small, CartPoleDynamics(), cartpole_swingup_cost()).uses_gradients is expected
 
 

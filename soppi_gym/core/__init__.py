@@ -17,6 +17,8 @@ from soppi_gym.core.soppi import SOPPIConfig, SOPPIPlanner
 from soppi_gym.core.stein_mpc import SteinMPCConfig, SteinMPCPlanner
 from soppi_gym.core.svg_mppi import SVGMPPIConfig, SVGMPPIPlanner
 from soppi_gym.core.types import (
+    DEFAULT_SIGMA_FRACTION,
+    DEFAULT_TARGET_ESS,
     BaselineConfig,
     Cost,
     Dynamics,
@@ -35,6 +37,8 @@ from soppi_gym.core.weighting import (
 )
 
 __all__ = [
+    "DEFAULT_SIGMA_FRACTION",
+    "DEFAULT_TARGET_ESS",
     "AutogradGradient",
     "BaselineConfig",
     "Cost",

@@ -16,19 +16,18 @@ compiled code (:mod:`soppi_gym.core.compiled`).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
-from soppi_gym.core.checks import check_update, is_real
+from soppi_gym.core.checks import check_update
 from soppi_gym.core.compiled import CompiledMPPI, CompiledSOPPI
 from soppi_gym.core.planner import Planner, check_plan_state
 from soppi_gym.core.rollout import rollout_costs, rollout_states
 from soppi_gym.core.sampling import clamp_actions, sample_noise
 from soppi_gym.core.types import Cost, Dynamics, PlanDiagnostics, PlannerConfig, PlanState, UpdateRule
-from soppi_gym.core.weighting import adaptive_temperature, effective_sample_size, mppi_update
+from soppi_gym.core.weighting import mppi_update
 
 __all__ = ["MPPIConfig", "MPPIPlanner"]
 
@@ -48,21 +47,11 @@ class MPPIConfig(PlannerConfig):
     ``compile_timesteps`` timesteps (M SVGD steps with the gradient through ``torch.func.grad``, then the
     dynamics step). The measured gains and compile times are on the docs' speed page and in
     ``results/benchmarks/``."""
-    target_ess: float | None = None
-    """None (default): the fixed ``temperature`` λ. A fraction in (0, 1]: an adaptive temperature, λ chosen
-    at each control step by bisection on the K costs so that the weights' effective sample size
-    ``(Σ w)² / Σ w²`` is that fraction of K (:func:`~soppi_gym.core.weighting.adaptive_temperature`, λ
-    clamped to :data:`~soppi_gym.core.weighting.TEMPERATURE_RANGE`); ``temperature`` is then unused. Either
-    way the step's λ and ESS are in the diagnostics' extras ``"temperature"`` and ``"ess"``."""
-
     def __post_init__(self) -> None:
         super().__post_init__()
         check_update(self.update)
         if not isinstance(self.compile, bool):
             raise ValueError(f"compile must be True or False, got {self.compile!r}")
-        value = self.target_ess
-        if value is not None and not (is_real(value) and math.isfinite(value) and 0 < value <= 1):
-            raise ValueError(f"target_ess must be None or a number in (0, 1], got {value!r}")
 
 
 class MPPIPlanner(Planner):
@@ -111,14 +100,12 @@ class MPPIPlanner(Planner):
             noise = sample_noise(generator, cfg.num_samples, cfg.horizon, self.sigma)  # ε ~ N(0, σ²)
             samples = clamp_actions(nominal + noise, self.action_low, self.action_high)  # v = clamp(U + ε)
             costs, samples, extras = self.evaluate(x0, samples, generator)  # S (Eq. 3)
-            # λ: fixed, or adaptive (the weights' ESS is target_ess · K)
-            temperature = cfg.temperature if cfg.target_ess is None else adaptive_temperature(costs, cfg.target_ess)
+            temperature = self.step_temperature(costs)  # λ: fixed, or adaptive (the weights' ESS is target_ess · K)
             weights, new_plan, next_nominal = mppi_update(  # w (Eq. 5), u* (Eq. 4), U ← shift(u*)
                 nominal, noise, samples, costs, temperature, cfg.update, self.action_low, self.action_high
             )
             action = new_plan[0].clone()
-            extras = {**extras, "temperature": torch.as_tensor(temperature, dtype=costs.dtype, device=costs.device),
-                      "ess": effective_sample_size(weights)}
+            extras = {**extras, **self.weight_extras(temperature, weights)}
         diagnostics = PlanDiagnostics(samples=samples, noise=noise, costs=costs, weights=weights, plan=new_plan,
                                       extras=extras)
         return action, self._new_state(next_nominal, generator, plan_state.step + 1, diagnostics)

@@ -30,6 +30,7 @@ from soppi_gym.core.types import (
     PlanState,
     resolve_dtype,
 )
+from soppi_gym.core.weighting import adaptive_temperature, effective_sample_size
 
 __all__ = ["Planner", "check_plan_state", "memory_limit_bytes"]
 
@@ -164,10 +165,36 @@ class Planner:
         self.device = torch.device(config.device)
         self.dtype = resolve_dtype(config.dtype)
         like = {"dtype": self.dtype, "device": self.device}
-        self.sigma = _per_dim("noise_sigma", config.noise_sigma, self.nu, **like)
+        self.sigma = _per_dim("noise_sigma", config.resolved_noise_sigma(), self.nu, **like)
+        """σ per action dim [nu]: ``noise_sigma``, or ``sigma_fraction`` × the bounds' half-range."""
         self.action_low = _per_dim("action_low", config.action_low, self.nu, **like)
         self.action_high = _per_dim("action_high", config.action_high, self.nu, **like)
         self._check_memory()
+
+    # -- the temperature ----------------------------------------------------------------------------
+    def step_temperature(self, costs: Tensor) -> float | Tensor:
+        """The λ that weights ``costs`` (any shape, all weighted together) this step: the config's fixed
+        ``temperature``, or with ``temperature=None`` the adaptive λ whose weights reach the ESS
+        ``config.ess_fraction × costs.numel()`` (:func:`~soppi_gym.core.weighting.adaptive_temperature`:
+        32 vectorised bisection steps, no host sync; always finite and positive, whatever the costs)."""
+        if self.config.temperature is not None:
+            return self.config.temperature
+        return adaptive_temperature(costs.reshape(-1), self.config.ess_fraction)
+
+    def gradient_temperature(self, costs: Tensor) -> float | Tensor:
+        """The λ of a gradient score ``−∇C / λ`` (the baselines' ``"autograd"`` modes): the fixed
+        ``temperature``, or with ``temperature=None`` the costs' own scale ``max(mean |C|, 1e-6)``, so the score
+        is a relative gradient, free of the cost's units like the adaptive weights (a bisection on the ESS has
+        nothing to go on for one sequence). Adam, those modes' default optimizer, is scale-free anyway."""
+        if self.config.temperature is not None:
+            return self.config.temperature
+        return costs.detach().abs().mean().clamp_min(1e-6)
+
+    @staticmethod
+    def weight_extras(temperature: float | Tensor, weights: Tensor) -> dict[str, Tensor]:
+        """The diagnostics of a weighting: ``"temperature"`` (0-d λ) and ``"ess"`` (0-d, ``(Σ w)² / Σ w²``)."""
+        return {"temperature": torch.as_tensor(temperature, dtype=weights.dtype, device=weights.device),
+                "ess": effective_sample_size(weights)}
 
     # -- memory -------------------------------------------------------------------------------------
     def buffer_elements(self) -> int:

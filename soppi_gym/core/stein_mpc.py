@@ -184,7 +184,7 @@ class SteinMPCPlanner(Planner):
             if self.config.grad_mode == "autograd":  # rank (and report) the particles actually returned
                 final_costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, particles),
                                                          particles, x0))  # particles are within the bounds
-                log_likelihood = (final_costs - final_costs.min()).div_(-self.config.temperature)
+                log_likelihood = (final_costs - final_costs.min()).div_(-self.step_temperature(final_costs))
                 record = (particles, torch.zeros_like(particles), final_costs, None)
             log_weights = log_likelihood + self._log_prior(particles, centres)
             particle_weights = torch.softmax(torch.nan_to_num(log_weights, nan=-math.inf), dim=0)
@@ -212,8 +212,9 @@ class SteinMPCPlanner(Planner):
         costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, flat), flat, x0)).view(N, M)
         # per-particle min-shift for its softmax (a particle whose samples all overflow would give NaN
         # with a global shift); the global shift for the log-likelihood that ranks the particles
-        weights = torch.softmax((costs - costs.min(1, keepdim=True).values).div_(-self.config.temperature), dim=1)
-        scaled = (costs - costs.min()).div_(-self.config.temperature)
+        temperature = self.step_temperature(costs)  # fixed, or adaptive over all N·M costs
+        weights = torch.softmax((costs - costs.min(1, keepdim=True).values).div_(-temperature), dim=1)
+        scaled = (costs - costs.min()).div_(-temperature)
         score = torch.einsum("nm,nmhu->nhu", weights, noise) / self.sigma**2
         log_likelihood = torch.logsumexp(scaled, dim=1) - math.log(M)
         record = (flat, noise.reshape(N * M, H, nu), costs.reshape(-1), weights)
@@ -224,8 +225,9 @@ class SteinMPCPlanner(Planner):
         costs, grad = sequence_cost_gradient(self.gradient_model, self.cost, x0, particles, self.action_low,
                                              self.action_high)
         costs = finite_costs(costs)
-        score = add_gradient_noise(grad, self.config.gradient_noise_std, generator).div_(-self.config.temperature)
-        log_likelihood = (costs - costs.min()).div_(-self.config.temperature)
+        score = add_gradient_noise(grad, self.config.gradient_noise_std, generator).div_(
+            -self.gradient_temperature(costs))
+        log_likelihood = (costs - costs.min()).div_(-self.step_temperature(costs))  # ranks the N particles
         return score, log_likelihood, (particles, torch.zeros_like(particles), costs, None)
 
     def _prior_terms(self, particles: Tensor, centres: Tensor) -> tuple[Tensor, Tensor]:

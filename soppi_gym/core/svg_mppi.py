@@ -49,7 +49,7 @@ from soppi_gym.core.types import (
     PlanState,
     UpdateRule,
 )
-from soppi_gym.core.weighting import effective_sample_size, finite_costs, mppi_update, mppi_weights
+from soppi_gym.core.weighting import finite_costs, mppi_update, mppi_weights
 
 __all__ = ["SVGMPPIConfig", "SVGMPPIPlanner"]
 
@@ -187,18 +187,17 @@ class SVGMPPIPlanner(Planner):
             noise = sample_noise(generator, cfg.num_samples, cfg.horizon, torch.ones_like(self.sigma)).mul_(sigma)
             samples = clamp_actions(nominal + noise, self.action_low, self.action_high)
             costs = rollout_costs(self.cost, rollout_states(self.dynamics, x0, samples), samples, x0)
+            temperature = self.step_temperature(costs)  # fixed, or adaptive from the samples' task costs
             pull = (nominal - prior_mean) / sigma**2  # [H, nu]
-            costs = costs + cfg.temperature * (1 - cfg.prior_weight) * torch.einsum("hu,khu->k", pull, noise)
+            costs = costs + temperature * (1 - cfg.prior_weight) * torch.einsum("hu,khu->k", pull, noise)
             weights, new_plan, next_nominal = mppi_update(  # MPPI's tail: weights, update, shift
-                nominal, noise, samples, costs, cfg.temperature, cfg.update, self.action_low, self.action_high
+                nominal, noise, samples, costs, temperature, cfg.update, self.action_low, self.action_high
             )
             action = new_plan[0].clone()
             next_guide = clamp_actions(shift_plan(guide), self.action_low, self.action_high)
         diagnostics = PlanDiagnostics(samples=samples, noise=noise, costs=costs, weights=weights, plan=new_plan,
                                       extras={"guide": guide, "prior_mean": prior_mean, "sampling_sigma": sigma,
-                                              "temperature": torch.tensor(cfg.temperature, dtype=costs.dtype,
-                                                                          device=costs.device),
-                                              "ess": effective_sample_size(weights)})
+                                              **self.weight_extras(temperature, weights)})
         return action, self._new_state(next_nominal, generator, plan_state.step + 1, diagnostics,
                                        carry={"guide": next_guide})
 
@@ -214,15 +213,16 @@ class SVGMPPIPlanner(Planner):
             noise[0] = 0.0  # sample 0 is the guide itself: its cost picks the nominal
             samples = clamp_actions(guide + noise, self.action_low, self.action_high)
             costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, samples), samples, x0))
-            weights = mppi_weights(costs, cfg.temperature)
+            weights = mppi_weights(costs, self.step_temperature(costs))
             return torch.tensordot(weights, noise, dims=1) / self.guide_sigma**2, costs[0]
         costs, grad = sequence_cost_gradient(self.gradient_model, self.cost, x0, guide[None], self.action_low,
                                              self.action_high)
-        return add_gradient_noise(grad[0], cfg.gradient_noise_std, generator).div_(-cfg.temperature), costs[0]
+        score = add_gradient_noise(grad[0], cfg.gradient_noise_std, generator).div_(-self.gradient_temperature(costs))
+        return score, costs[0]
 
     def _fitted_sigma(self, path: Tensor, path_costs: Tensor) -> Tensor:
         """Cost-weighted std of the guide's iterates per timestep, clamped to ``sigma_range`` × σ."""
-        omega = mppi_weights(path_costs, self.config.temperature)  # [L+1]
+        omega = mppi_weights(path_costs, self.step_temperature(path_costs))  # [L+1]
         mean = torch.tensordot(omega, path, dims=1)
         var = torch.tensordot(omega, (path - mean) ** 2, dims=1)
         low, high = self.config.sigma_range

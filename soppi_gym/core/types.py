@@ -23,10 +23,13 @@ from soppi_gym.core.checks import (
     check_optimizer,
     check_positive_int,
     is_int,
+    is_real,
     resolve_dtype,
 )
 
 __all__ = [
+    "DEFAULT_SIGMA_FRACTION",
+    "DEFAULT_TARGET_ESS",
     "MAX_ITERATIONS",
     "SEED_RANGE",
     "BaselineConfig",
@@ -61,6 +64,16 @@ Optimizer = Literal["sgd", "adam"]
 a fresh Adam state every control step. See :mod:`soppi_gym.core.optim`."""
 
 _T = TypeVar("_T")
+
+DEFAULT_SIGMA_FRACTION: float = 0.3
+"""The σ of a config with ``noise_sigma=None`` and ``sigma_fraction=None``, as a fraction of each action
+dimension's half-range ``(high − low) / 2``: σ = 0.3 × half-range (a [−1, 1] box gets σ = 0.3). Chosen by
+measurement on stock MuJoCo envs with costs nobody tuned (``results/out_of_the_box/README.md``)."""
+
+DEFAULT_TARGET_ESS: float = 0.1
+"""The target effective sample size of the adaptive temperature (a config with ``temperature=None`` and
+``target_ess=None``), as a fraction of the weighted samples: λ is chosen each step so that the weights'
+ESS ``(Σ w)² / Σ w²`` is 0.1 K. Chosen by measurement (``results/out_of_the_box/README.md``)."""
 
 
 @runtime_checkable
@@ -129,12 +142,25 @@ class PlannerConfig:
     horizon: int = 32
     """H, the number of timesteps each sequence is rolled out for. Default 32: a neutral middle, no task's
     tuning (a good H covers the task's time scale, e.g. the cart-pole's 80 steps = 1.6 s)."""
-    noise_sigma: float | tuple[float, ...] = 1.0
-    """σ, the standard deviation of the Gaussian action noise ε (one value, or one per action dim). Default 1:
-    unit noise, to be scaled to the action range (the cart-pole's tuned σ is 3 N)."""
-    temperature: float = 1.0
-    """λ (>= 1e-30), the temperature of the weights ``w = softmax(-(S - min S) / λ)``. Default 1: costs weigh
-    as they are, to be scaled to the cost's spread (the cart-pole's tuned λ is 10)."""
+    noise_sigma: float | tuple[float, ...] | None = None
+    """σ, the standard deviation of the Gaussian action noise ε (one value, or one per action dim). None
+    (default): ``sigma_fraction`` × each dimension's half-range ``(action_high − action_low) / 2``, so the
+    noise suits the env's action box (an agent takes the bounds from a ``Box`` action space); unbounded
+    actions need an explicit σ. See :meth:`resolved_noise_sigma`."""
+    sigma_fraction: float | None = None
+    """With ``noise_sigma=None``: σ as a fraction (> 0) of each action dimension's half-range. None:
+    :data:`DEFAULT_SIGMA_FRACTION` (0.3). Setting it together with ``noise_sigma`` is an error."""
+    temperature: float | None = None
+    """λ (>= 1e-30), a fixed temperature of the weights ``w = softmax(-(S - min S) / λ)``, in cost units.
+    None (default): an adaptive λ, chosen at every control step from the step's own costs so that the
+    weights' effective sample size is ``target_ess`` of the samples
+    (:func:`~soppi_gym.core.weighting.adaptive_temperature`): no cost scale to guess. The tasks' tuned
+    values (:mod:`soppi_gym.envs.defaults`; the cart-pole's λ = 10) are fixed."""
+    target_ess: float | None = None
+    """With ``temperature=None``: the target effective sample size ``(Σ w)² / Σ w²`` of the adaptive
+    temperature as a fraction in (0, 1] of the samples weighted. None: :data:`DEFAULT_TARGET_ESS` (0.1).
+    Setting it together with a fixed ``temperature`` is an error. Either way each step's λ and ESS are in
+    the diagnostics' extras ``"temperature"`` and ``"ess"``."""
     action_low: float | tuple[float, ...] | None = None
     """Lower action bound (scalar or per dim); samples and the plan are clamped to it. None: unbounded."""
     action_high: float | tuple[float, ...] | None = None
@@ -152,9 +178,29 @@ class PlannerConfig:
         check_positive_int("num_samples", self.num_samples)
         check_positive_int("horizon", self.horizon)
         sigma = as_float_tuple("noise_sigma", self.noise_sigma)
-        if not sigma or any(not math.isfinite(s) or s <= 0 for s in sigma):
-            raise ValueError(f"noise_sigma must be > 0 (a number or one per action dim), got {self.noise_sigma!r}")
-        check_number("temperature", self.temperature, positive=True, minimum=1e-30)
+        if sigma is not None and (not sigma or any(not math.isfinite(s) or s <= 0 for s in sigma)):
+            raise ValueError(
+                f"noise_sigma must be None (from the action bounds) or > 0 (a number or one per action dim), "
+                f"got {self.noise_sigma!r}"
+            )
+        if self.sigma_fraction is not None:
+            check_number("sigma_fraction", self.sigma_fraction, positive=True)
+            if sigma is not None:
+                raise ValueError(
+                    f"pass noise_sigma={self.noise_sigma!r} or sigma_fraction={self.sigma_fraction!r}, not both "
+                    "(sigma_fraction scales the action bounds when noise_sigma is None)"
+                )
+        if self.temperature is not None:
+            check_number("temperature", self.temperature, positive=True, minimum=1e-30)
+        value = self.target_ess
+        if value is not None:
+            if not (is_real(value) and math.isfinite(value) and 0 < value <= 1):
+                raise ValueError(f"target_ess must be None or a number in (0, 1], got {value!r}")
+            if self.temperature is not None:
+                raise ValueError(
+                    f"pass temperature={self.temperature!r} (a fixed λ) or target_ess={value!r} (an adaptive λ), "
+                    "not both; temperature=None with target_ess chooses λ each step"
+                )
         low = as_float_tuple("action_low", self.action_low)
         high = as_float_tuple("action_high", self.action_high)
         for name, bound in (("action_low", low), ("action_high", high)):
@@ -174,6 +220,48 @@ class PlannerConfig:
                 f"seed must be an integer in [-2**63, 2**64 - 1] (a torch generator seed), got {self.seed!r}"
             )
         object.__setattr__(self, "seed", int(self.seed))  # np.int64(3) -> 3 (JSON records, hashing)
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether λ is chosen each step (``temperature=None``) rather than fixed."""
+        return self.temperature is None
+
+    @property
+    def ess_fraction(self) -> float:
+        """The adaptive temperature's target ESS fraction: ``target_ess``, or :data:`DEFAULT_TARGET_ESS`."""
+        return DEFAULT_TARGET_ESS if self.target_ess is None else float(self.target_ess)
+
+    def resolved_noise_sigma(self) -> tuple[float, ...]:
+        """σ per action dim (one value for all when given as one): ``noise_sigma``, or ``sigma_fraction``
+        (default :data:`DEFAULT_SIGMA_FRACTION`) × the half-range ``(action_high − action_low) / 2``.
+
+        Raises:
+            ValueError: naming ``noise_sigma`` when it is None and a bound is missing or infinite (unbounded
+                actions give no scale: pass ``noise_sigma=``), or the bounds give a zero half-range.
+        """
+        sigma = as_float_tuple("noise_sigma", self.noise_sigma)
+        if sigma is not None:
+            return sigma
+        low = as_float_tuple("action_low", self.action_low)
+        high = as_float_tuple("action_high", self.action_high)
+        if low is None or high is None or not all(math.isfinite(b) for b in (*low, *high)):
+            raise ValueError(
+                "noise_sigma=None takes σ from the action bounds, but the actions are unbounded "
+                f"(action_low={self.action_low!r}, action_high={self.action_high!r}): pass noise_sigma= "
+                "(a number or one per action dim), or finite action_low/action_high (a Box action space)"
+            )
+        if len(low) == 1 and len(high) > 1:
+            low = low * len(high)
+        if len(high) == 1 and len(low) > 1:
+            high = high * len(low)
+        fraction = DEFAULT_SIGMA_FRACTION if self.sigma_fraction is None else float(self.sigma_fraction)
+        resolved = tuple(fraction * (hi - lo) / 2 for lo, hi in zip(low, high, strict=True))
+        if any(s <= 0 for s in resolved):
+            raise ValueError(
+                f"noise_sigma=None takes σ from the action bounds, but a dimension has no range (action_low="
+                f"{self.action_low!r}, action_high={self.action_high!r}): pass noise_sigma="
+            )
+        return resolved
 
 
 

@@ -1,0 +1,201 @@
+"""Issue 19: defaults for an env nobody tuned. σ from the action box (``noise_sigma=None``: ``sigma_fraction`` ×
+the half-range), an adaptive temperature by default (``temperature=None``: λ from each step's costs, the ESS at
+``target_ess`` of the samples), for all four planners; a task's tuned fixed values stay as they were."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+import soppi_gym  # noqa: F401
+from soppi_gym import MPPIAgent, SOPPIAgent, SteinMPCAgent, SVGMPPIAgent
+from soppi_gym.core import (
+    DEFAULT_SIGMA_FRACTION,
+    DEFAULT_TARGET_ESS,
+    MPPIConfig,
+    MPPIPlanner,
+    SOPPIConfig,
+    SteinMPCConfig,
+    SteinMPCPlanner,
+    SVGMPPIConfig,
+    SVGMPPIPlanner,
+)
+from soppi_gym.envs.cartpole_swingup import cartpole_swingup_cost
+from soppi_gym.models.cartpole import CartPoleDynamics
+
+CONFIGS = [MPPIConfig, SOPPIConfig, SteinMPCConfig, SVGMPPIConfig]
+AGENTS = [MPPIAgent, SOPPIAgent, SteinMPCAgent, SVGMPPIAgent]
+
+
+def _reacher_cost(x, u):
+    # Reacher-v5: x = [qpos (2 joints, 2 target), qvel]; a cost nobody tuned (a joint-space stand-in)
+    return (x[:, 0] - 1.0) ** 2 + (x[:, 1] + 0.5) ** 2 + 0.01 * (u**2).sum(-1)
+
+
+# -- σ from the action space -------------------------------------------------------------------------
+def test_the_library_defaults_are_documented_constants():
+    assert DEFAULT_SIGMA_FRACTION == 0.3 and DEFAULT_TARGET_ESS == 0.1
+    for config_class in CONFIGS:
+        config = config_class()
+        assert config.noise_sigma is None and config.sigma_fraction is None
+        assert config.temperature is None and config.target_ess is None and config.adaptive
+        assert config.ess_fraction == DEFAULT_TARGET_ESS
+
+
+@pytest.mark.parametrize("config_class", CONFIGS)
+def test_sigma_is_a_fraction_of_each_dimensions_half_range(config_class):
+    config = config_class(action_low=(-1.0, 0.0, -4.0), action_high=(1.0, 1.0, 2.0))
+    assert config.resolved_noise_sigma() == pytest.approx((0.3, 0.15, 0.9))
+    assert config_class(action_low=-2.0, action_high=2.0, sigma_fraction=0.5).resolved_noise_sigma() == (1.0,)
+    assert config_class(noise_sigma=0.7).resolved_noise_sigma() == (0.7,)  # explicit σ, no bounds needed
+
+
+def test_an_agent_takes_sigma_from_the_envs_box():
+    env = gym.make("Reacher-v5")  # actions in [-1, 1]², no shipped cost or tuned values
+    agent = MPPIAgent(env, cost=_reacher_cost, nthread=1, num_samples=8, horizon=3)
+    torch.testing.assert_close(agent.planner.sigma, torch.full((2,), 0.3))
+    agent = MPPIAgent(env, cost=_reacher_cost, nthread=1, num_samples=8, horizon=3, sigma_fraction=0.1)
+    torch.testing.assert_close(agent.planner.sigma, torch.full((2,), 0.1))
+
+
+@pytest.mark.parametrize("config_class", CONFIGS)
+@pytest.mark.parametrize(("low", "high"), [(None, None), (-1.0, None), (-np.inf, 1.0), ((-1.0, -np.inf), (1.0, 1.0))])
+def test_unbounded_actions_need_an_explicit_sigma(config_class, low, high):
+    config = config_class(action_low=low, action_high=high)
+    with pytest.raises(ValueError, match=r"noise_sigma=None takes σ.*unbounded.*pass noise_sigma="):
+        config.resolved_noise_sigma()
+
+
+@pytest.mark.parametrize("planner_class", [MPPIPlanner, SteinMPCPlanner, SVGMPPIPlanner])
+def test_a_planner_without_bounds_or_sigma_says_so(planner_class):
+    config = planner_class.config_class(num_samples=8, horizon=3)
+    with pytest.raises(ValueError, match=r"unbounded.*pass noise_sigma="):
+        planner_class(config, CartPoleDynamics(), cartpole_swingup_cost())
+
+
+def test_an_unbounded_box_needs_an_explicit_sigma():
+    def cost(x, u):
+        return (x**2).sum(-1)
+
+    box = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
+    with pytest.raises(ValueError, match=r"unbounded.*pass noise_sigma="):
+        MPPIAgent(model=CartPoleDynamics(), cost=cost, action_space=box, num_samples=8, horizon=3)
+    agent = MPPIAgent(model=CartPoleDynamics(), cost=cost, action_space=box, num_samples=8, horizon=3, noise_sigma=2.0)
+    assert agent.planner.sigma.tolist() == [2.0]
+
+
+@pytest.mark.parametrize("config_class", CONFIGS)
+def test_bad_sigma_settings_name_the_field(config_class):
+    with pytest.raises(ValueError, match=r"noise_sigma.*sigma_fraction.*not both"):
+        config_class(noise_sigma=1.0, sigma_fraction=0.3)
+    for value in (0.0, -0.1, float("nan"), float("inf"), "x", True):
+        with pytest.raises(ValueError, match="sigma_fraction"):
+            config_class(sigma_fraction=value)
+    with pytest.raises(ValueError, match="no range"):
+        config_class(action_low=(0.0, -1.0), action_high=(0.0, 1.0)).resolved_noise_sigma()
+
+
+# -- the adaptive temperature, the default -------------------------------------------------------------
+@pytest.mark.parametrize("config_class", CONFIGS)
+def test_a_fixed_temperature_and_a_target_ess_are_exclusive(config_class):
+    with pytest.raises(ValueError, match=r"temperature=2\.0.*target_ess=0\.2.*not both"):
+        config_class(temperature=2.0, target_ess=0.2)
+    assert not config_class(temperature=2.0).adaptive
+    assert config_class(target_ess=0.2).ess_fraction == 0.2
+
+
+@pytest.mark.parametrize("agent_class", AGENTS)
+def test_every_planner_runs_out_of_the_box_on_a_stock_env_and_records_lambda_and_ess(agent_class):
+    env = gym.make("Reacher-v5")
+    kwargs = {"num_samples": 16, "horizon": 4, "nthread": 1}
+    if agent_class is SOPPIAgent:
+        kwargs["gradient_model"] = "finite_difference"
+    agent = agent_class(env, cost=_reacher_cost, **kwargs)
+    assert agent.config.temperature is None and agent.config.noise_sigma is None
+    observation, _ = env.reset(seed=0)
+    for _ in range(2):
+        action, _ = agent.predict(observation)
+        assert np.isfinite(action).all()
+        observation, *_ = env.step(action)
+    extras = agent.last_diagnostics.extras
+    if agent_class is not SteinMPCAgent:  # Stein MPC ranks particles; its λ is inside its score
+        assert torch.isfinite(extras["temperature"]) and extras["temperature"].item() > 0
+        if agent_class is SVGMPPIAgent:  # λ from the task costs; the prior's pull is added after
+            assert 1.0 <= extras["ess"].item() <= 16.0
+        else:
+            assert extras["ess"].item() == pytest.approx(DEFAULT_TARGET_ESS * 16, rel=0.05)
+
+
+def test_the_adaptive_default_weights_reach_the_target_for_any_cost_scale():
+    """The same plan for a cost × 1000: λ scales with the costs, so nothing is to be retuned."""
+    env = gym.make("soppi_gym/CartPoleSwingUp-v0")
+    base = cartpole_swingup_cost()
+
+    class Scaled:
+        def running(self, x, u, t=0):
+            return 1000.0 * base.running(x, u, t)
+
+        def terminal(self, x):
+            return 1000.0 * base.terminal(x)
+
+    plans = []
+    for cost in (base, Scaled()):
+        agent = MPPIAgent(env, model=CartPoleDynamics(), cost=cost, num_samples=64, horizon=10, temperature=None,
+                          seed=1)
+        observation, _ = env.reset(seed=0)
+        agent.predict(observation)
+        plans.append(agent.last_diagnostics.plan)
+        assert agent.last_diagnostics.extras["ess"].item() == pytest.approx(6.4, rel=0.02)
+    torch.testing.assert_close(plans[0], plans[1], rtol=1e-3, atol=1e-3)
+
+
+@pytest.mark.parametrize(("agent_class", "extra"), [(SteinMPCAgent, {"num_particles": 2}), (SVGMPPIAgent, {})])
+def test_the_gradient_baselines_autograd_mode_is_finite_out_of_the_box(agent_class, extra):
+    env = gym.make("soppi_gym/CartPoleSwingUp-v0")
+    agent = agent_class(env, num_samples=16, horizon=5, grad_mode="autograd", iterations=2, temperature=None,
+                        **extra) if agent_class is SteinMPCAgent else agent_class(
+        env, num_samples=16, horizon=5, grad_mode="autograd", guide_iterations=2, temperature=None)
+    observation, _ = env.reset(seed=0)
+    action, _ = agent.predict(observation)
+    assert np.isfinite(action).all() and agent.config.temperature is None
+
+
+def test_gradient_temperature_is_the_costs_scale_for_one_sequence():
+    planner = SVGMPPIPlanner(SVGMPPIConfig(noise_sigma=1.0, num_samples=8, horizon=3), CartPoleDynamics(),
+                             cartpole_swingup_cost())
+    assert planner.gradient_temperature(torch.tensor([-250.0])).item() == 250.0
+    assert planner.gradient_temperature(torch.tensor([0.0])).item() == pytest.approx(1e-6)
+    fixed = SVGMPPIPlanner(SVGMPPIConfig(noise_sigma=1.0, temperature=3.0, num_samples=8, horizon=3),
+                           CartPoleDynamics(), cartpole_swingup_cost())
+    assert fixed.gradient_temperature(torch.tensor([-250.0])) == 3.0
+
+
+# -- a task's tuned values stay; asking for the adaptive λ or a σ fraction displaces them ------------------
+def test_the_cartpole_keeps_its_tuned_fixed_values():
+    agent = MPPIAgent(gym.make("soppi_gym/CartPoleSwingUp-v0"))
+    assert agent.config.temperature == 10.0 and agent.config.noise_sigma == 3.0 and not agent.config.adaptive
+
+
+def test_target_ess_and_sigma_fraction_displace_the_tasks_fixed_values():
+    env = gym.make("soppi_gym/CartPoleSwingUp-v0")
+    agent = MPPIAgent(env, target_ess=0.2, sigma_fraction=0.1, num_samples=8, horizon=3)
+    assert agent.config.temperature is None and agent.config.target_ess == 0.2
+    assert agent.config.noise_sigma is None
+    high = float(env.action_space.high[0])
+    assert agent.planner.sigma.tolist() == pytest.approx([0.1 * high])
+    with pytest.raises(ValueError, match="not both"):  # both given explicitly: the config's error
+        MPPIAgent(env, target_ess=0.2, temperature=5.0)
+    assert MPPIAgent(env, temperature=None, num_samples=8, horizon=3).config.adaptive  # Python: None = adaptive
+
+
+def test_hydra_target_ess_gives_the_adaptive_temperature_on_the_cartpole():
+    from hydra import compose, initialize_config_module
+
+    from soppi_gym.experiments.app import build_agent, make_env
+
+    with initialize_config_module(config_module="soppi_gym.hydra_configs", version_base=None):
+        cfg = compose(config_name="config", overrides=["agent=mppi", "agent.target_ess=0.2", "agent.num_samples=8",
+                                                       "agent.horizon=3"])
+    agent = build_agent(cfg.agent, make_env(cfg.env))
+    assert agent.config.temperature is None and agent.config.target_ess == 0.2 and agent.config.noise_sigma == 3.0
