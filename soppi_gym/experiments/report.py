@@ -33,6 +33,7 @@ __all__ = [
     "default_comparisons",
     "group_runs",
     "load_runs",
+    "weighting_table",
     "write_report",
 ]
 
@@ -316,6 +317,29 @@ def _duplicates(rows: Sequence[Row]) -> list[str]:
     return lines
 
 
+def weighting_table(rows: Sequence[Row]) -> list[str]:
+    """Markdown lines: per row whose runs recorded the per-step ``temperature`` and ``ess`` series (the
+    MPPI-family planners), the median λ, its 5–95 % range over all steps and seeds, and the mean ESS as a
+    number and as a fraction of K; empty when no run has them."""
+    lines = []
+    for row in rows:
+        temperatures = [np.asarray(run["series"]["temperature"], dtype=float) for run in row.runs
+                        if "temperature" in run.get("series", {})]
+        ess = [np.asarray(run["series"]["ess"], dtype=float) for run in row.runs if "ess" in run.get("series", {})]
+        if not temperatures or not ess:
+            continue
+        lam, ess_all = np.concatenate(temperatures), np.concatenate(ess)
+        k = row.num_samples
+        fraction = f"{ess_all.mean() / k:.3f}" if k else "–"
+        adaptive = (row.runs[0].get("planner_config") or {}).get("temperature") is None
+        lines.append(f"| {row.label} | {'adaptive' if adaptive else 'fixed'} | {_format(float(np.median(lam)))} | "
+                     f"{_format(float(np.quantile(lam, 0.05)))} – {_format(float(np.quantile(lam, 0.95)))} | "
+                     f"{_format(float(ess_all.mean()))} | {fraction} |")
+    if not lines:
+        return []
+    return ["| Run | λ | median λ | λ 5–95 % | mean ESS | ESS / K |", "|---|---|---|---|---|---|", *lines]
+
+
 def _provenance(runs: Sequence[dict[str, Any]]) -> str:
     # which code made the runs: version and commit, with counts
     counts: dict[str, int] = defaultdict(int)
@@ -380,6 +404,11 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | str | 
               "whatever load the machine had (the benchmarks in `benchmarks/` time planners fairly, interleaved in "
               "one process).",
               "", "## Update rule and clamping per row", "", *_update_rules(rows)]
+    weighting = weighting_table(rows)
+    if weighting:
+        lines += ["", "## Temperature and effective sample size", "", "λ of each control step's weights (fixed, "
+                  "or adaptive: chosen from the step's costs) and their ESS `(Σw)²/Σw²`, over all steps and seeds.",
+                  "", *weighting]
     if comparisons:
         lines += ["", "## Significance", "", "Welch: one-tailed Welch t-test over runs; paired: mean difference "
                   "(row − baseline) over common seeds and its one-tailed paired t-test. Bold: p < 0.05.", "",
