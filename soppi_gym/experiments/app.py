@@ -3,12 +3,15 @@
 
 The config is the app's (``soppi_gym/hydra_configs/config.yaml``): ``agent`` (``name``, ``label`` and the
 planner's hyperparameters, ``null`` meaning the env's tuned value or the planner's default), ``env``
-(``name``, ``id``, ``kwargs``, ``metrics``), ``seed``, ``episode_steps``, ``overwrite``, ``progress``.
+(``name``, ``id``, ``kwargs``, ``metrics``, ``cost``: the planning cost, null for the task's own; see
+:func:`build_cost`), ``seed``, ``episode_steps``, ``overwrite``, ``progress``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import inspect
 import logging
 import math
 import shutil
@@ -32,8 +35,8 @@ from soppi_gym.experiments.results import RESULT_FILE, SCHEMA_VERSION, RecordErr
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
 from soppi_gym.experiments.walker_metrics import torso_heights, walker_metrics
 
-__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "RunOutcome", "agent_label", "build_agent", "check_untrusted_env_config",
-           "execute_run", "make_env", "run_experiment"]
+__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "RunOutcome", "agent_label", "build_agent", "build_cost",
+           "check_untrusted_env_config", "execute_run", "make_env", "run_experiment"]
 
 log = logging.getLogger(__name__)
 
@@ -125,13 +128,15 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
+def build_agent(agent_config: Mapping[str, Any], env: Any, cost: Any = None) -> Any:
     """The agent an ``agent`` config describes, for ``env``.
 
     Planner agents take every non-null key except ``name``, ``label`` and the agent keywords
     (``gradients``, ``gradient_weights``, ``nthread``, ``reference``, ``reference_weight``, ``trust_pickle``)
-    as a hyperparameter; an unknown key raises ``ValueError`` listing the valid ones. ``name: sb3`` loads a
-    saved SB3 policy (a Stable-Baselines3 ``.zip`` only with ``trust_pickle: true``).
+    as a hyperparameter; an unknown key raises ``ValueError`` listing the valid ones. ``cost`` (a
+    :class:`~soppi_gym.core.types.Cost` or a batched function, e.g. from :func:`build_cost`) replaces the
+    task's cost (the agents' ``cost=``). ``name: sb3`` loads a saved SB3 policy (a Stable-Baselines3 ``.zip``
+    only with ``trust_pickle: true``); it plans nothing, so it takes no cost.
     """
     agent_config = _plain(dict(agent_config))
     name = agent_config.get("name")
@@ -139,6 +144,8 @@ def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
     if name not in valid:
         raise ValueError(f"unknown agent {name!r}; expected one of {valid}")
     if name == "sb3":
+        if cost is not None:
+            raise ValueError("env.cost is the planning cost of the planner agents; agent sb3 plans nothing")
         unknown = sorted(set(agent_config) - {*_NOT_HYPERPARAMETERS, *_SB3_KEYS})
         if unknown:
             raise ValueError(f"unknown key(s) {unknown} for agent sb3; valid: {sorted(_SB3_KEYS)}")
@@ -154,7 +161,73 @@ def build_agent(agent_config: Mapping[str, Any], env: Any) -> Any:
     unknown = sorted(set(hyperparameters) - set(fields))
     if unknown:
         raise ValueError(f"unknown hyperparameter(s) {unknown} for agent {name}; valid: {fields}")
+    if cost is not None:
+        agent_keywords["cost"] = cost
     return AGENTS[name](env, **agent_keywords, **hyperparameters)
+
+
+def _required_positional(function: Any) -> int | None:
+    # how many positional parameters a callable requires (None: it takes *args, or its signature is unknown)
+    try:
+        parameters = inspect.signature(function).parameters.values()
+    except (TypeError, ValueError):
+        return None
+    if any(p.kind is p.VAR_POSITIONAL for p in parameters):
+        return None
+    return sum(1 for p in parameters if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty)
+
+
+def _is_cost_object(value: Any) -> bool:
+    return hasattr(value, "running") and hasattr(value, "terminal")
+
+
+def _import_attribute(spec: str) -> Any:
+    # "package.module:attribute" (the attribute may be dotted) -> the object
+    module_name, _, attribute = spec.partition(":")
+    if not module_name or not attribute:
+        raise ValueError(f"env.cost must be 'package.module:attribute' (or a _target_ node), got {spec!r}")
+    try:
+        value: Any = importlib.import_module(module_name)
+    except ImportError as error:
+        raise ValueError(f"env.cost={spec!r}: cannot import {module_name!r} ({error}); is its folder on sys.path? "
+                         "(python -m puts the current folder there; else set PYTHONPATH)") from error
+    for part in attribute.split("."):
+        if not hasattr(value, part):
+            raise ValueError(f"env.cost={spec!r}: {module_name} has no attribute {attribute!r}")
+        value = getattr(value, part)
+    return value
+
+
+def build_cost(spec: Any, env: Any) -> Any:
+    """The planning cost an env config's ``cost`` names, for ``env``; None for ``null`` (the task's own cost).
+
+    ``spec`` is a string ``"package.module:attribute"`` (imported; the module's folder must be on
+    ``sys.path``) or a Hydra ``_target_`` node (instantiated, e.g. ``{_target_: mycosts.ReacherCost,
+    weight: 0.1}``). What it names or builds is used as follows: a :class:`~soppi_gym.core.types.Cost`
+    object (``running``/``terminal``) as it is; a class, or a function of one required positional argument
+    (``factory(env)``) or of none (``factory()``), is a factory, called to make the cost; any other callable
+    is the batched cost function ``cost(x_next [N, nx], u [N, nu]) -> [N]`` itself (the agents wrap it with
+    :func:`soppi_gym.costs.as_cost`). A spec runs code when it is built: records from elsewhere refuse it
+    (:func:`check_untrusted_env_config`).
+    """
+    if spec is None:
+        return None
+    if isinstance(spec, str):
+        value = _import_attribute(spec)
+    elif isinstance(spec, Mapping) and "_target_" in spec:
+        value = instantiate(spec)
+    else:
+        raise ValueError(f"env.cost must be null, 'package.module:attribute' or a _target_ node, got {spec!r}")
+    if not _is_cost_object(value) and callable(value):
+        required = _required_positional(value)
+        if inspect.isclass(value) or required in (0, 1):
+            if required not in (0, 1):
+                raise ValueError(f"env.cost={spec!r}: the class {value.__name__} must take the env or nothing")
+            value = value(env) if required == 1 else value()
+    if not (_is_cost_object(value) or callable(value)):
+        raise TypeError(f"env.cost={spec!r} gave a {type(value).__name__}: expected a Cost (running() and "
+                        "terminal()), a function cost(x_next, u) -> [N], or a factory of one")
+    return value
 
 
 def agent_label(agent_config: Mapping[str, Any], agent: Any) -> str:
@@ -226,8 +299,9 @@ def _has_target(value: Any) -> bool:
 
 def check_untrusted_env_config(env_config: Mapping[str, Any]) -> None:
     """Refuse an env config read from a file from elsewhere (a ``result.json``) that would run code when built:
-    a ``_target_`` node calls any Python function, and an id of the form ``module:Env`` imports any module, so
-    only ids registered with Gymnasium and plain keyword values pass (``ValueError`` otherwise)."""
+    a ``_target_`` node calls any Python function, an id of the form ``module:Env`` imports any module, and
+    ``env.cost`` imports or builds the user's cost, so only ids registered with Gymnasium, plain keyword values
+    and no ``cost`` pass (``ValueError`` otherwise)."""
     env_id = env_config.get("id")
     if not isinstance(env_id, str) or env_id not in gym.registry:
         raise ValueError(f"env.id {env_id!r} is not a registered Gymnasium env; a record from elsewhere may only "
@@ -235,6 +309,9 @@ def check_untrusted_env_config(env_config: Mapping[str, Any]) -> None:
     if _has_target(env_config.get("kwargs") or {}):
         raise ValueError("env.kwargs holds a _target_ node, which calls arbitrary code when built; a record from "
                          "elsewhere may not (pass --trust if you trust the file)")
+    if env_config.get("cost") is not None:
+        raise ValueError(f"env.cost is {env_config['cost']!r}, which imports and runs code when built; a record "
+                         "from elsewhere may not name one (pass --trust if you trust the file)")
 
 
 def make_env(env_config: Mapping[str, Any], *, trusted: bool = True) -> gym.Env:
@@ -297,7 +374,7 @@ def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
     seed = int(config["seed"])
     env = make_env(env_config)
     try:
-        agent = build_agent(agent_config, env)
+        agent = build_agent(agent_config, env, cost=build_cost(env_config.get("cost"), env))
         planner_config = (dataclasses.asdict(agent.config) if dataclasses.is_dataclass(getattr(agent, "config", None))
                           else None)  # every hyperparameter as the planner uses it (the config's nulls resolved)
         identity = run_identity(config)

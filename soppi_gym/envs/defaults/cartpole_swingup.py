@@ -9,9 +9,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from soppi_gym.envs.defaults.common import only_fields
+from soppi_gym.envs.defaults.common import task_values
 
-__all__ = ["EVERY_PLANNER", "hyperparameters"]
+__all__ = ["EVERY_PLANNER", "TUNED", "TUNING", "hyperparameters"]
 
 EVERY_PLANNER: dict[str, Any] = {"num_samples": 500, "horizon": 80, "noise_sigma": 3.0, "temperature": 10.0}
 """K = 500 and H = 80 (1.6 s): the paper's Table I (K ∈ {500, 1000}; ``agent.num_samples=1000`` for its
@@ -20,7 +20,19 @@ independent prototype (every one of 8 tried settings swung up, the pole settles 
 K = 500, ``results/cartpole_foundation/report.md``), kept for every planner."""
 
 
+# BEGIN tuned by python -m soppi_gym.tune (generated: rerun it with write=true; edits here are lost)
+TUNED: dict[str, dict[str, Any]] = {}
+"""Values found by ``python -m soppi_gym.tune … write=true``, per planner key (``mppi``, ``soppi``, ...,
+``…_autograd``, ``…_noisy``), laid over the values above; how each was found is in :data:`TUNING`."""
+
+TUNING: dict[str, dict[str, Any]] = {}
+"""How each entry of :data:`TUNED` was found: its budget (``trials`` × the tuning ``seeds`` × ``episode_steps``),
+the objective, its best value, the search space, the command and the code version. Compare planners only
+at the same budget."""
+# END tuned
+
+
 def hyperparameters(config_class: type, given: Mapping[str, Any]) -> dict[str, Any]:
-    """The cart-pole's tuned values for a config of ``config_class`` (the user's keywords ``given`` override
-    them; none of the values depends on them)."""
-    return only_fields(config_class, EVERY_PLANNER)
+    """The cart-pole's tuned values for a config of ``config_class``, with the generated :data:`TUNED` laid
+    over them per planner (the user's keywords ``given`` override both)."""
+    return task_values(config_class, given, EVERY_PLANNER, TUNED)

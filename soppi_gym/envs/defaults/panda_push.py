@@ -12,9 +12,9 @@ from collections.abc import Mapping
 from typing import Any
 
 from soppi_gym.core import SVGMPPIConfig
-from soppi_gym.envs.defaults.common import only_fields, resolved
+from soppi_gym.envs.defaults.common import resolved, task_values
 
-__all__ = ["EVERY_PLANNER", "SOPPI", "SVG_MPPI_AUTOGRAD", "hyperparameters"]
+__all__ = ["EVERY_PLANNER", "SOPPI", "SVG_MPPI_AUTOGRAD", "TUNED", "TUNING", "hyperparameters"]
 
 EVERY_PLANNER: dict[str, Any] = {
     "num_samples": 1000, "horizon": 10, "noise_sigma": (0.3, 0.3, 0.2), "temperature": 0.01,
@@ -31,11 +31,23 @@ SVG_MPPI_AUTOGRAD: dict[str, Any] = {"guide_step_size": 0.2}
 config default) / 0.2 gave 8.5 / 5.4 / 3.6 mm. The score mode keeps its default σ_g²/2 (not tuned)."""
 
 
+# BEGIN tuned by python -m soppi_gym.tune (generated: rerun it with write=true; edits here are lost)
+TUNED: dict[str, dict[str, Any]] = {}
+"""Values found by ``python -m soppi_gym.tune … write=true``, per planner key (``mppi``, ``soppi``, ...,
+``…_autograd``, ``…_noisy``), laid over the values above; how each was found is in :data:`TUNING`."""
+
+TUNING: dict[str, dict[str, Any]] = {}
+"""How each entry of :data:`TUNED` was found: its budget (``trials`` × the tuning ``seeds`` × ``episode_steps``),
+the objective, its best value, the search space, the command and the code version. Compare planners only
+at the same budget."""
+# END tuned
+
+
 def hyperparameters(config_class: type, given: Mapping[str, Any]) -> dict[str, Any]:
     """The pushing task's tuned values for a config of ``config_class``, given the user's keywords ``given``
     (which override them): SVG-MPPI gets its autograd-tuned guide step only when ``given`` (or its config
-    default) puts it in ``grad_mode="autograd"``."""
+    default) puts it in ``grad_mode="autograd"``; the generated :data:`TUNED` is laid over them per planner."""
     values = {**EVERY_PLANNER, **SOPPI}
     if issubclass(config_class, SVGMPPIConfig) and resolved(config_class, given, "grad_mode") == "autograd":
         values.update(SVG_MPPI_AUTOGRAD)
-    return only_fields(config_class, values)
+    return task_values(config_class, given, values, TUNED)

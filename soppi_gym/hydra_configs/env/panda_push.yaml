@@ -4,3 +4,5 @@ name: panda_push
 id: soppi_gym/PandaPush-v0
 kwargs: null            # constructor arguments, e.g. env.kwargs={start_noise:[0.01,0.01,0.05], max_episode_steps:20}
 metrics: push           # distance_error_mm, lateral_error_mm, angle_error_deg, overshoot_mm, return, length
+cost: null              # the planning cost: 'package.module:attribute' or a _target_ node naming a Cost, a function
+                        # cost(x_next [N, nx], u [N, nu]) -> [N] or a factory (null: the task's own cost)
