@@ -79,6 +79,7 @@ nav:
       - Walker2d: tasks/walker.md
       - Pushing: tasks/pushing.md
   - Experiments app: experiments.md
+  - Tuning: tuning.md
   - Speed: speed.md
   - Security: security.md
   - Tests: tests.md
