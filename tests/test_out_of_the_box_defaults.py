@@ -35,7 +35,7 @@ def _reacher_cost(x, u):
 
 # -- σ from the action space -------------------------------------------------------------------------
 def test_the_library_defaults_are_documented_constants():
-    assert DEFAULT_SIGMA_FRACTION == 0.3 and DEFAULT_TARGET_ESS == 0.1
+    assert DEFAULT_SIGMA_FRACTION == 0.5 and DEFAULT_TARGET_ESS == 0.02
     for config_class in CONFIGS:
         config = config_class()
         assert config.noise_sigma is None and config.sigma_fraction is None
@@ -46,7 +46,7 @@ def test_the_library_defaults_are_documented_constants():
 @pytest.mark.parametrize("config_class", CONFIGS)
 def test_sigma_is_a_fraction_of_each_dimensions_half_range(config_class):
     config = config_class(action_low=(-1.0, 0.0, -4.0), action_high=(1.0, 1.0, 2.0))
-    assert config.resolved_noise_sigma() == pytest.approx((0.3, 0.15, 0.9))
+    assert config.resolved_noise_sigma() == pytest.approx((0.5, 0.25, 1.5))
     assert config_class(action_low=-2.0, action_high=2.0, sigma_fraction=0.5).resolved_noise_sigma() == (1.0,)
     assert config_class(noise_sigma=0.7).resolved_noise_sigma() == (0.7,)  # explicit σ, no bounds needed
 
@@ -54,7 +54,7 @@ def test_sigma_is_a_fraction_of_each_dimensions_half_range(config_class):
 def test_an_agent_takes_sigma_from_the_envs_box():
     env = gym.make("Reacher-v5")  # actions in [-1, 1]², no shipped cost or tuned values
     agent = MPPIAgent(env, cost=_reacher_cost, nthread=1, num_samples=8, horizon=3)
-    torch.testing.assert_close(agent.planner.sigma, torch.full((2,), 0.3))
+    torch.testing.assert_close(agent.planner.sigma, torch.full((2,), 0.5))
     agent = MPPIAgent(env, cost=_reacher_cost, nthread=1, num_samples=8, horizon=3, sigma_fraction=0.1)
     torch.testing.assert_close(agent.planner.sigma, torch.full((2,), 0.1))
 
@@ -124,7 +124,7 @@ def test_every_planner_runs_out_of_the_box_on_a_stock_env_and_records_lambda_and
         if agent_class is SVGMPPIAgent:  # λ from the task costs; the prior's pull is added after
             assert 1.0 <= extras["ess"].item() <= 16.0
         else:
-            assert extras["ess"].item() == pytest.approx(DEFAULT_TARGET_ESS * 16, rel=0.05)
+            assert extras["ess"].item() == pytest.approx(max(DEFAULT_TARGET_ESS * 16, 1.0), rel=0.05)
 
 
 def test_the_adaptive_default_weights_reach_the_target_for_any_cost_scale():
@@ -146,7 +146,7 @@ def test_the_adaptive_default_weights_reach_the_target_for_any_cost_scale():
         observation, _ = env.reset(seed=0)
         agent.predict(observation)
         plans.append(agent.last_diagnostics.plan)
-        assert agent.last_diagnostics.extras["ess"].item() == pytest.approx(6.4, rel=0.02)
+        assert agent.last_diagnostics.extras["ess"].item() == pytest.approx(DEFAULT_TARGET_ESS * 64, rel=0.02)
     torch.testing.assert_close(plans[0], plans[1], rtol=1e-3, atol=1e-3)
 
 
@@ -199,3 +199,28 @@ def test_hydra_target_ess_gives_the_adaptive_temperature_on_the_cartpole():
                                                        "agent.horizon=3"])
     agent = build_agent(cfg.agent, make_env(cfg.env))
     assert agent.config.temperature is None and agent.config.target_ess == 0.2 and agent.config.noise_sigma == 3.0
+
+
+# -- the record and the report show λ and the ESS of each step --------------------------------------------
+def test_the_app_records_lambda_and_ess_per_step_and_the_report_shows_them(tmp_path):
+    from hydra import compose, initialize_config_module
+
+    from soppi_gym.experiments.app import execute_run
+    from soppi_gym.experiments.report import write_report
+
+    for overrides, folder in ((["agent.target_ess=0.25"], "adaptive"), ([], "fixed")):
+        with initialize_config_module(config_module="soppi_gym.hydra_configs", version_base=None):
+            cfg = compose(config_name="config", overrides=["agent=mppi", "agent.num_samples=16", "agent.horizon=4",
+                                                           "episode_steps=3", "progress=false", *overrides])
+        record = execute_run(cfg, tmp_path / folder).record
+        lam, ess = record["series"]["temperature"], record["series"]["ess"]
+        assert len(lam) == len(ess) == 3
+        if folder == "adaptive":
+            assert ess == pytest.approx([4.0] * 3, rel=0.02)
+        else:
+            assert lam == [10.0] * 3  # the cart-pole's tuned fixed λ
+    text = write_report(tmp_path, figures=False).read_text()
+    assert "## Temperature and effective sample size" in text
+    lines = [line for line in text.splitlines() if line.startswith("| MPPI")]
+    assert any("| adaptive |" in line and "| 0.250 |" in line for line in lines), lines
+    assert any("| fixed | 10.00 |" in line for line in lines), lines

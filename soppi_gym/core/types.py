@@ -65,15 +65,16 @@ a fresh Adam state every control step. See :mod:`soppi_gym.core.optim`."""
 
 _T = TypeVar("_T")
 
-DEFAULT_SIGMA_FRACTION: float = 0.3
+DEFAULT_SIGMA_FRACTION: float = 0.5
 """The σ of a config with ``noise_sigma=None`` and ``sigma_fraction=None``, as a fraction of each action
-dimension's half-range ``(high − low) / 2``: σ = 0.3 × half-range (a [−1, 1] box gets σ = 0.3). Chosen by
+dimension's half-range ``(high − low) / 2``: σ = 0.5 × half-range (a [−1, 1] box gets σ = 0.5). Chosen by
 measurement on stock MuJoCo envs with costs nobody tuned (``results/out_of_the_box/README.md``)."""
 
-DEFAULT_TARGET_ESS: float = 0.1
+DEFAULT_TARGET_ESS: float = 0.02
 """The target effective sample size of the adaptive temperature (a config with ``temperature=None`` and
 ``target_ess=None``), as a fraction of the weighted samples: λ is chosen each step so that the weights'
-ESS ``(Σ w)² / Σ w²`` is 0.1 K. Chosen by measurement (``results/out_of_the_box/README.md``)."""
+ESS ``(Σ w)² / Σ w²`` is 0.02 K (about 5 of K = 256; never below 1, the ESS of one sample). Chosen by
+measurement (``results/out_of_the_box/README.md``)."""
 
 
 @runtime_checkable
@@ -149,7 +150,7 @@ class PlannerConfig:
     actions need an explicit σ. See :meth:`resolved_noise_sigma`."""
     sigma_fraction: float | None = None
     """With ``noise_sigma=None``: σ as a fraction (> 0) of each action dimension's half-range. None:
-    :data:`DEFAULT_SIGMA_FRACTION` (0.3). Setting it together with ``noise_sigma`` is an error."""
+    :data:`DEFAULT_SIGMA_FRACTION` (0.5). Setting it together with ``noise_sigma`` is an error."""
     temperature: float | None = None
     """λ (>= 1e-30), a fixed temperature of the weights ``w = softmax(-(S - min S) / λ)``, in cost units.
     None (default): an adaptive λ, chosen at every control step from the step's own costs so that the
@@ -158,7 +159,7 @@ class PlannerConfig:
     values (:mod:`soppi_gym.envs.defaults`; the cart-pole's λ = 10) are fixed."""
     target_ess: float | None = None
     """With ``temperature=None``: the target effective sample size ``(Σ w)² / Σ w²`` of the adaptive
-    temperature as a fraction in (0, 1] of the samples weighted. None: :data:`DEFAULT_TARGET_ESS` (0.1).
+    temperature as a fraction in (0, 1] of the samples weighted. None: :data:`DEFAULT_TARGET_ESS` (0.02).
     Setting it together with a fixed ``temperature`` is an error. Either way each step's λ and ESS are in
     the diagnostics' extras ``"temperature"`` and ``"ess"``."""
     action_low: float | tuple[float, ...] | None = None

@@ -448,6 +448,8 @@ def _run(config: dict[str, Any], env: gym.Env, agent: Any, seed: int, metric_nam
             "action": episode.actions,
             "cost": -episode.rewards,  # the envs' reward is minus the task cost
             "planner_ms": episode.plan_seconds * 1e3,
+            # the planner's scalar diagnostics per step: λ and ESS of the weights (MPPI family), SOPPI's SVGD moves
+            **{name: values for name, values in episode.extras.items() if len(values) == len(episode.actions)},
             **extra_series,
         },
         "initial_state": episode.states[0],

@@ -5,9 +5,9 @@ label: null
 num_samples: null
 horizon: null
 noise_sigma: null       # σ of the action noise, a number or one per action dim (null: the task's, else sigma_fraction × the action box's half-range)
-sigma_fraction: null    # with noise_sigma null: σ as a fraction of the half-range (null: 0.3; setting it drops the task's σ)
+sigma_fraction: null    # with noise_sigma null: σ as a fraction of the half-range (null: 0.5; setting it drops the task's σ)
 temperature: null       # λ, fixed (null: the task's tuned λ, else adaptive: λ chosen each step from the costs)
-target_ess: null        # the adaptive λ's target ESS as a fraction of the samples (null: 0.1; setting it drops the task's fixed λ)
+target_ess: null        # the adaptive λ's target ESS as a fraction of the samples (null: 0.02; setting it drops the task's fixed λ)
 action_low: null
 action_high: null
 device: cpu
