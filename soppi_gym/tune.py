@@ -493,7 +493,8 @@ def tune(cfg: DictConfig | Mapping[str, Any], *, agent_choice: str | None = None
             ``env.cost``, an ``out`` folder holding another tuning).
     """
     if optuna is None:
-        raise TuneError("python -m soppi_gym.tune needs Optuna: pip install 'soppi-gym[optuna]'")
+        raise TuneError("python -m soppi_gym.tune needs Optuna: pip install hydra-optuna-sweeper (a dependency of "
+                        "soppi-gym)")
     if not OmegaConf.is_config(cfg):
         cfg = OmegaConf.create(dict(cfg))
     settings = _settings(cfg, agent_choice, command)

@@ -224,3 +224,23 @@ def test_the_app_records_lambda_and_ess_per_step_and_the_report_shows_them(tmp_p
     lines = [line for line in text.splitlines() if line.startswith("| MPPI")]
     assert any("| adaptive |" in line and "| 0.250 |" in line for line in lines), lines
     assert any("| fixed | 10.00 |" in line for line in lines), lines
+
+
+def test_the_report_states_each_rows_tuning_budget(tmp_path, monkeypatch):
+    from hydra import compose, initialize_config_module
+
+    from soppi_gym.envs.defaults import cartpole_swingup
+    from soppi_gym.experiments.app import execute_run
+    from soppi_gym.experiments.report import write_report
+
+    with initialize_config_module(config_module="soppi_gym.hydra_configs", version_base=None):
+        cfg = compose(config_name="config", overrides=["agent=mppi", "agent.num_samples=8", "agent.horizon=3",
+                                                       "episode_steps=2", "progress=false"])
+    execute_run(cfg, tmp_path / "run")
+    text = write_report(tmp_path, figures=False).read_text()
+    assert "## Tuning budget per row" in text
+    assert "`soppi_gym/envs/defaults/cartpole_swingup.py` (no helper budget recorded" in text
+    monkeypatch.setattr(cartpole_swingup, "TUNING", {"mppi": {"trials": 30, "seeds": [100, 101], "episode_steps": 300,
+                                                              "objective": "mse_theta", "direction": "minimize"}})
+    text = write_report(tmp_path, figures=False).read_text()
+    assert "tuned by the helper on 30 trials × tuning seeds [100, 101] × 300 steps (minimize mse_theta)" in text

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from soppi_gym.envs.defaults import TASK_MODULES, task_tuning
 from soppi_gym.experiments.report_figures import draw_figures
 from soppi_gym.experiments.results import RecordError, find_results, load_result
 from soppi_gym.experiments.significance import better
@@ -33,6 +34,7 @@ __all__ = [
     "default_comparisons",
     "group_runs",
     "load_runs",
+    "tuning_lines",
     "weighting_table",
     "write_report",
 ]
@@ -340,6 +342,45 @@ def weighting_table(rows: Sequence[Row]) -> list[str]:
     return ["| Run | λ | median λ | λ 5–95 % | mean ESS | ESS / K |", "|---|---|---|---|---|---|", *lines]
 
 
+def _task_name(env_id: Any) -> str:
+    return str(env_id).split("/")[-1].rsplit("-v", 1)[0]
+
+
+def tuning_lines(rows: Sequence[Row]) -> list[str]:
+    """Markdown lines stating the tuning budget behind each row's values: the library's untuned defaults (σ from
+    the action box, adaptive λ), or the task's values in ``soppi_gym/envs/defaults/<task>.py`` with the budget
+    ``python -m soppi_gym.tune … write=true`` recorded there (trials × tuning seeds × steps), or, where no
+    budget is recorded, hand-set values or the sweeps their docstrings name."""
+    lines = []
+    for row in rows:
+        planner = row.runs[0].get("planner_config") or {}
+        if not planner:
+            continue
+        env_id = (row.runs[0].get("config") or {}).get("env", {}).get("id")
+        task = _task_name(env_id)
+        untuned = planner.get("temperature") is None and planner.get("noise_sigma") is None
+        if task not in TASK_MODULES or untuned:
+            lines.append(f"- {row.label}: no tuning (the library's defaults: σ = "
+                         f"{planner.get('sigma_fraction') or 'DEFAULT_SIGMA_FRACTION'} × the action half-range"
+                         if planner.get("noise_sigma") is None else f"- {row.label}: no tuning (σ = "
+                         f"{planner.get('noise_sigma')}")
+            lines[-1] += (", adaptive λ)" if planner.get("temperature") is None else
+                          f", fixed λ = {planner.get('temperature')})")
+            continue
+        budgets = task_tuning(task)
+        name = row.agent
+        entry = budgets.get(f"{name}_autograd") if planner.get("grad_mode") == "autograd" else budgets.get(name)
+        module = f"soppi_gym/envs/defaults/{TASK_MODULES[task].__name__.rsplit('.', 1)[-1]}.py"
+        if entry:
+            lines.append(f"- {row.label}: the task's values in `{module}`, tuned by the helper on "
+                         f"{entry.get('trials')} trials × tuning seeds {entry.get('seeds')} × "
+                         f"{entry.get('episode_steps')} steps ({entry.get('direction')} {entry.get('objective')})")
+        else:
+            lines.append(f"- {row.label}: the task's values in `{module}` (no helper budget recorded: hand-set, or "
+                         "the sweep each value's docstring names)")
+    return lines
+
+
 def _provenance(runs: Sequence[dict[str, Any]]) -> str:
     # which code made the runs: version and commit, with counts
     counts: dict[str, int] = defaultdict(int)
@@ -404,6 +445,11 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | str | 
               "whatever load the machine had (the benchmarks in `benchmarks/` time planners fairly, interleaved in "
               "one process).",
               "", "## Update rule and clamping per row", "", *_update_rules(rows)]
+    tuning = tuning_lines(rows)
+    if tuning:
+        lines += ["", "## Tuning budget per row", "", "Where each row's σ, λ and other values came from, and "
+                  "the tuning budget behind them (compare planners only at the same budget; "
+                  "`python -m soppi_gym.tune`, docs/tuning.md).", "", *tuning]
     weighting = weighting_table(rows)
     if weighting:
         lines += ["", "## Temperature and effective sample size", "", "λ of each control step's weights (fixed, "

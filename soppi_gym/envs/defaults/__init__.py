@@ -13,11 +13,12 @@ tuning sweep ``+experiment=tune_*``). These modules import only :mod:`soppi_gym.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from types import ModuleType
 from typing import Any
 
 from soppi_gym.envs.defaults import cartpole_swingup, hopper, inverted_pendulum, panda_push, walker2d
 
-__all__ = ["TASK_DEFAULTS", "TaskDefaults", "no_defaults", "task_defaults"]
+__all__ = ["TASK_DEFAULTS", "TASK_MODULES", "TaskDefaults", "no_defaults", "task_defaults", "task_tuning"]
 
 TaskDefaults = Callable[[type, Mapping[str, Any]], dict[str, Any]]
 """``hyperparameters(config_class, given) -> {field: value}``: a task's tuned values for a planner config."""
@@ -38,6 +39,24 @@ TASK_DEFAULTS: dict[str, TaskDefaults] = {
 }
 """The tasks' defaults by registered env name without namespace and version (``"Walker2d"`` for
 ``Walker2d-v5``, ``"PandaPush"`` for ``soppi_gym/PandaPush-v0``)."""
+
+
+TASK_MODULES: dict[str, ModuleType] = {
+    "CartPoleSwingUp": cartpole_swingup,
+    "InvertedPendulum": inverted_pendulum,
+    "Hopper": hopper,
+    "Walker2d": walker2d,
+    "Walker2dStairs": walker2d,
+    "PandaPush": panda_push,
+}
+"""The module that holds each task's values (the same names as :data:`TASK_DEFAULTS`)."""
+
+
+def task_tuning(name: str | None) -> dict[str, dict[str, Any]]:
+    """How the values of the env named ``name`` were tuned by ``python -m soppi_gym.tune … write=true``: its
+    module's ``TUNING`` (per planner key: budget, seeds, objective, command), or ``{}`` (no such tuning)."""
+    module = TASK_MODULES.get(name or "")
+    return dict(getattr(module, "TUNING", {}) or {}) if module is not None else {}
 
 
 def task_defaults(name: str | None) -> TaskDefaults:
