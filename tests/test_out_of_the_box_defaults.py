@@ -244,3 +244,19 @@ def test_the_report_states_each_rows_tuning_budget(tmp_path, monkeypatch):
                                                               "objective": "mse_theta", "direction": "minimize"}})
     text = write_report(tmp_path, figures=False).read_text()
     assert "tuned by the helper on 30 trials × tuning seeds [100, 101] × 300 steps (minimize mse_theta)" in text
+
+
+def test_the_readme_quick_start_for_your_own_env_runs():
+    """The README's "Your own env" snippet, as written (3 steps instead of 50)."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text.split("### Your own env", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, flags=re.DOTALL).group(1)
+    assert "MPPIAgent(env, cost=reach)" in code and "range(50)" in code
+    namespace: dict = {}
+    exec(compile(code.replace("range(50)", "range(3)"), "README.md", "exec"), namespace)
+    agent = namespace["agent"]
+    assert agent.config.noise_sigma is None and agent.config.temperature is None
+    assert agent.planner.sigma.tolist() == [0.5, 0.5] and np.isfinite(namespace["action"]).all()
