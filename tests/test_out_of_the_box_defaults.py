@@ -260,3 +260,41 @@ def test_the_readme_quick_start_for_your_own_env_runs():
     agent = namespace["agent"]
     assert agent.config.noise_sigma is None and agent.config.temperature is None
     assert agent.planner.sigma.tolist() == [0.5, 0.5] and np.isfinite(namespace["action"]).all()
+
+
+# -- bad input: the adaptive λ never gives NaN weights -----------------------------------------------------
+class _BadCost:
+    """A cost of one of the degenerate kinds: all NaN, partly NaN/inf, constant."""
+
+    def __init__(self, kind):
+        self.kind = kind
+
+    def running(self, x_next, u, t=0):
+        base = (x_next**2).sum(-1) + (u**2).sum(-1)
+        if self.kind == "nan":
+            return base * float("nan")
+        if self.kind == "constant":
+            return torch.full_like(base, 3.0)
+        mixed = base.clone()
+        mixed.view(-1)[::3] = float("nan")
+        mixed.view(-1)[1::3] = float("inf")
+        return mixed
+
+    def terminal(self, x):
+        return torch.zeros(x.shape[:-1], dtype=x.dtype)
+
+
+@pytest.mark.parametrize("kind", ["nan", "constant", "mixed"])
+@pytest.mark.parametrize("num_samples", [1, 16])
+@pytest.mark.parametrize("planner_class", [MPPIPlanner, SteinMPCPlanner, SVGMPPIPlanner])
+def test_adaptive_weights_stay_finite_for_degenerate_costs(planner_class, num_samples, kind):
+    extra = {"num_particles": 1} if planner_class is SteinMPCPlanner else {}
+    config = planner_class.config_class(num_samples=num_samples, horizon=4, action_low=-10.0, action_high=10.0,
+                                        **extra)
+    planner = planner_class(config, CartPoleDynamics(), _BadCost(kind))
+    action, state = planner.plan(torch.zeros(4), planner.initial_state(0))
+    assert torch.isfinite(action).all()
+    last = state.last
+    assert torch.isfinite(last.weights).all() and last.weights.sum().item() == pytest.approx(1.0, rel=1e-5)
+    if "temperature" in last.extras:
+        assert torch.isfinite(last.extras["temperature"]) and last.extras["temperature"].item() > 0
