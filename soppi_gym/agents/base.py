@@ -3,21 +3,28 @@
 ``agent.predict(observation, state=None, episode_start=None, deterministic=False) -> (action, state)``
 follows Stable-Baselines3's ``PolicyPredictor`` contract: single or batched observations, Box actions
 clipped, numpy out, so ``evaluate_policy(agent, env)`` works. The agent owns one plan state per env
-of a batch; ``episode_start[i]`` resets plan i's warm start.
+of a batch; ``episode_start[i]`` resets plan i's warm start. Like SB3's ``BaseAlgorithm``, an agent has
+``save(path)`` / ``load(path, env=...)`` (a pickle-free ``.zip``, :mod:`soppi_gym.agents.saving`),
+``set_random_seed(seed)`` and ``get_env()``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import warnings
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar
+from pathlib import Path
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch
 from gymnasium import spaces
 
+from soppi_gym.agents import saving
 from soppi_gym.agents.reference import ReferenceTracker, default_reference_path
 from soppi_gym.core import Cost, Dynamics, PlanDiagnostics, Planner, PlannerConfig, PlanState, check_plan_state
+from soppi_gym.core.checks import SEED_RANGE, is_int
 from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.callable import as_cost
 from soppi_gym.envs import get_planning_task  # (the package: importing it registers the MuJoCo task provider)
@@ -25,6 +32,8 @@ from soppi_gym.envs.wrappers import real_array
 from soppi_gym.models.gradients import GRADIENT_MODELS, resolve_gradient_model
 
 __all__ = ["DISPLACED_BY", "MPCAgent", "merge_task_defaults"]
+
+_Agent = TypeVar("_Agent", bound="MPCAgent")
 
 
 
@@ -49,8 +58,10 @@ class MPCAgent:
     """Base class of the planning agents; subclasses set ``config_class`` and ``planner_class``.
 
     Args:
-        env: a Gymnasium env (or vec env) providing the spaces and, unless ``model`` and ``cost`` are
-            given, the planning task: ``env.unwrapped.planning_task()`` for our envs; for any MuJoCo env
+        env: a Gymnasium env, a Gymnasium vector env in this process (``gym.make_vec(id, num_envs=n)``, a
+            ``SyncVectorEnv``: its single observation and action spaces are used) or a SB3 ``DummyVecEnv``,
+            providing the spaces and, unless ``model`` and ``cost`` are given, the planning task:
+            ``env.unwrapped.planning_task()`` for our envs; for any MuJoCo env
             (found through ``env.unwrapped``), rollouts on the simulator from its current state, with
             ``cost`` or the cost shipped for it (:mod:`soppi_gym.envs.mujoco_tasks`).
         model: the dynamics model (overrides the env's).
@@ -109,6 +120,9 @@ class MPCAgent:
         if "gradients" in hyperparameters:
             raise TypeError("gradients= is now gradient_model= (the model derivatives are taken through: "
                             f"one of {GRADIENT_MODELS} or a differentiable model)")
+        self._env = env
+        self._random_seed: int | None = None
+        model_given, cost_given = model is not None, cost is not None
         if cost is not None or terminal_cost is not None:
             if cost is None:
                 raise ValueError("terminal_cost= needs a running cost function as cost=")
@@ -122,14 +136,16 @@ class MPCAgent:
         self.cost = cost if cost is not None else task.cost
         self.state_from_observation = task.state_from_observation if task is not None else np.asarray
         self.state_from_env = task.state_from_env if task is not None and model is None else None
+        task_cost = self.cost
+        given_gradient_model, given_gradient_weights = gradient_model, gradient_weights
         self.reference = self._make_reference(reference, reference_weight, task, trust_pickle)
         if self.reference is not None:
             self.cost = self.reference.wrap_cost(self.cost)
         if gradient_model is None and task is not None and task.gradient_model is not None and model is None:
             gradient_model = task.gradient_model
             gradient_weights = gradient_weights if gradient_weights is not None else task.gradient_weights
-        self.observation_space = observation_space or getattr(env, "observation_space", None)
-        self.action_space = action_space or getattr(env, "action_space", None)
+        self.observation_space = observation_space or self._env_space(env, "observation_space")
+        self.action_space = action_space or self._env_space(env, "action_space")
         if config is None:
             config = self._make_config(merge_task_defaults(self._task_defaults(task, hyperparameters), hyperparameters))
         elif hyperparameters:
@@ -142,6 +158,7 @@ class MPCAgent:
             config = dataclasses.replace(config, **self._box_bounds(config))
         self.config = config
         planner_kwargs = dict(planner_kwargs or {})
+        given_planner_kwargs = dict(planner_kwargs)
         if self.planner_class.config_uses_gradients(config) and "gradient_model" not in planner_kwargs:
             planner_kwargs["gradient_model"] = resolve_gradient_model(
                 gradient_model, self.model, config, env=env, weights=gradient_weights
@@ -152,6 +169,26 @@ class MPCAgent:
         if self.reference is not None:
             self.reference.attach(self.planner)
         self._plan_states: list[PlanState] = []
+        self._build_arguments = {  # what save() records of the task and load() passes again (see _task_identity)
+            "model": self.model, "cost": task_cost, "model_given": model_given, "cost_given": cost_given,
+            "gradient_model": given_gradient_model, "gradient_weights": given_gradient_weights,
+            "resolved_gradient_model": self.planner.gradient_model if self.planner.uses_gradients else None,
+            "reference": reference, "reference_weight": reference_weight, "nthread": nthread,
+            "planner_kwargs": given_planner_kwargs,
+        }
+
+    @property
+    def _task_identity(self) -> dict[str, Any]:
+        """The JSON identity of the agent's task (:func:`~soppi_gym.agents.saving.describe_task`)."""
+        return saving.describe_task(self._env, observation_space=self.observation_space,
+                                    action_space=self.action_space, **self._build_arguments)
+
+    @staticmethod
+    def _env_space(env: Any, name: str) -> Any:
+        """The env's ``name`` space: a Gymnasium vector env's ``single_<name>`` (its batched one has a leading
+        ``num_envs`` dimension), else ``env.<name>`` (a SB3 VecEnv's spaces are already one env's)."""
+        single = getattr(env, f"single_{name}", None)
+        return single if single is not None else getattr(env, name, None)
 
     @staticmethod
     def _make_reference(reference: Any, weight: float | None, task: PlanningTask | None,
@@ -255,8 +292,190 @@ class MPCAgent:
         return actions, tuple(plans)
 
     def reset(self) -> None:
-        """Forget every plan (the next ``predict`` starts fresh plans seeded with ``(config.seed + i) mod 2⁶⁴``)."""
+        """Forget every plan (the next ``predict`` starts fresh plans seeded with ``(config.seed + i) mod 2⁶⁴``;
+        a seed from :meth:`set_random_seed` is forgotten too)."""
         self._plan_states = []
+        self._random_seed = None
+
+    # -- SB3's BaseAlgorithm lifecycle ----------------------------------------------------------------
+    def get_env(self) -> Any:
+        """The env the agent was built with (a Gymnasium env, vector env or SB3 VecEnv), or None (built from
+        ``model=`` and ``cost=`` alone), as SB3's ``BaseAlgorithm.get_env``."""
+        return self._env
+
+    def set_random_seed(self, seed: int | None = None) -> None:
+        """Re-seed the planner's random generator, as SB3's ``BaseAlgorithm.set_random_seed``: the agent's plans
+        start afresh at the next ``predict`` (U = 0) with generators seeded ``(seed + i) mod 2⁶⁴`` for env i, and
+        so do the fresh plans of a later batch size; :meth:`reset` returns to ``config.seed``. The planner's
+        randomness is its own generator only, so no global seed (``random``, NumPy, torch) is touched.
+        ``seed=None`` does nothing (as in SB3).
+
+        Raises:
+            ValueError: naming ``seed`` when it is not an integer in [−2⁶³, 2⁶⁴ − 1] (a torch generator seed).
+        """
+        if seed is None:
+            return
+        low, high = SEED_RANGE
+        if not is_int(seed) or not low <= seed <= high:
+            raise ValueError(f"seed must be an integer in [-2**63, 2**64 - 1] (a torch generator seed), got {seed!r}")
+        self._random_seed = int(seed)
+        self._plan_states = []
+
+    def save(self, path: str | os.PathLike[str], include_plan_states: bool = False) -> Path:
+        """Save the agent as one pickle-free ``.zip`` (``.zip`` is appended to a path without a suffix, as SB3
+        does): every config field as resolved, the task's identity (env id, spaces, the model's and cost's
+        qualified names, the gradient model, the reference setting) and, with ``include_plan_states=True``, the
+        plans (nominal, carried tensors, generator state, step; not the last step's diagnostics), so that
+        :meth:`load` continues them action for action. The file is written atomically (a temporary file,
+        then a rename). See :mod:`soppi_gym.agents.saving` for the format.
+
+        Returns:
+            The path written.
+
+        Raises:
+            ValueError: when a config field is not a number, string, None or a tuple of them.
+        """
+        description: dict[str, Any] = {
+            "format": saving.AGENT_FORMAT,
+            "format_version": saving.FORMAT_VERSION,
+            "agent_class": type(self).__name__,
+            "planner_class": self.planner_class.__name__,
+            "config_class": self.config_class.__name__,
+            "config": saving.encode_config(self.config),
+            "task": self._task_identity,
+            "random_seed": self._random_seed,
+            "plan_states": None,
+        }
+        tensors = None
+        if include_plan_states:
+            description["plan_states"], tensors = saving.encode_plan_states(self._plan_states)
+        return saving.write_agent_file(saving.agent_path(path, reading=False), description, tensors)
+
+    @classmethod
+    def load(
+        cls: type[_Agent],
+        path: str | os.PathLike[str],
+        env: Any = None,
+        *,
+        model: Dynamics | None = None,
+        cost: Cost | Callable[..., Any] | None = None,
+        terminal_cost: Callable[..., Any] | None = None,
+        gradient_model: str | Dynamics | None = None,
+        reference: Any = None,
+        planner_kwargs: dict[str, Any] | None = None,
+        trust_pickle: bool = False,
+        nthread: int | None = None,
+        device: str | None = None,
+    ) -> _Agent:
+        """The agent saved in ``path`` by :meth:`save`, planning for ``env``, as SB3's ``load(path, env=...)``.
+
+        The saved config is used as it is (no task defaults are applied again) and the plan states, if saved,
+        are restored, so the loaded agent's next actions are those the saved agent would have taken. Nothing in
+        the file runs code (JSON and ``torch.load(weights_only=True)``). What cannot be saved is passed again:
+        a model or cost of your own (``model=``, ``cost=``; a different qualified name than the saved one
+        warns), a reference policy object (``reference=``), ``planner_kwargs``; a saved reference path is loaded
+        again (a pickle-free export; an SB3 ``.zip`` only when passed again as ``reference=`` with
+        ``trust_pickle=True``, which is never saved).
+
+        Args:
+            path: the file (``.zip`` is tried when ``path`` has no suffix and does not exist).
+            env: the env to plan for; it must be the saved one's id and have its spaces (a vector env of it
+                works, with one plan per sub-env). None only when the agent was saved with its own model and cost.
+            model, cost, terminal_cost: the user's model and cost, required when the agent was saved with them.
+            gradient_model: a gradient model object, required when the agent was saved with one (a saved name
+                such as ``"finite_difference"`` is used again by itself).
+            reference: a reference policy, required when the agent was saved with a policy object.
+            planner_kwargs: the planner's extra keywords, required when the agent was saved with some.
+            trust_pickle: load ``reference`` even if it is a pickled SB3 ``.zip`` (see the agent's argument). It
+                applies only to a reference passed here: a reference path the file names is loaded without trust
+                (a crafted file could name any file), so pass a pickled one again as ``reference=``.
+            nthread: the MuJoCo rollout threads (default: the saved value).
+            device: plan on another device than the saved config's (plan states then continue only where the
+                generator's device type is the same).
+
+        Raises:
+            ValueError (:class:`~soppi_gym.agents.saving.SavedAgentError`): naming the file and what is wrong: it is
+                missing or damaged, of a newer format version, saved by another planner class
+                (``MPPIAgent.load`` of a ``SOPPIAgent``'s file), or it does not fit ``env`` (another env id,
+                spaces, model or cost class) or lacks an object that must be passed again.
+        """
+        saved = saving.read_agent_file(path)
+        data, where = saved.description, f"saved agent {str(saved.path)!r}"
+        if data["planner_class"] != cls.planner_class.__name__ or data["config_class"] != cls.config_class.__name__:
+            raise saving.SavedAgentError(
+                f"{where} is a {data['agent_class']} ({data['planner_class']}, {data['config_class']}), not a "
+                f"{cls.__name__} ({cls.planner_class.__name__}): load it with {data['agent_class']}.load"
+            )
+        overrides = {} if device is None else {"device": device}
+        config = saving.decode_config(cls.config_class, data["config"], where, overrides)
+        task = data["task"]
+        required = cls._objects_to_pass_again(task, env=env, model=model, cost=cost, gradient_model=gradient_model,
+                                              reference=reference, planner_kwargs=planner_kwargs)
+        if required:
+            raise saving.SavedAgentError(f"{where}: " + "; ".join(required))
+        saved_reference = task.get("reference")
+        trust_reference = trust_pickle and reference is not None  # a path the file names is never trusted
+        if reference is None:
+            if saved_reference == "none":
+                reference = False
+            elif isinstance(saved_reference, dict) and isinstance(saved_reference.get("path"), str):
+                reference = saved_reference["path"]
+        saved_gradient = task.get("gradient_model")
+        if gradient_model is None and isinstance(saved_gradient, str):
+            gradient_model = saved_gradient
+        agent = cls(
+            env,
+            model=model,
+            cost=cost,
+            terminal_cost=terminal_cost,
+            gradient_model=gradient_model,
+            gradient_weights=task.get("gradient_weights"),
+            nthread=nthread if nthread is not None else task.get("nthread"),
+            reference=reference,
+            reference_weight=task.get("reference_weight"),
+            trust_pickle=trust_reference,
+            config=config,
+            observation_space=None if env is not None else saving.decode_space_or_none(
+                task.get("observation_space"), "observation_space", where),
+            action_space=None if env is not None else saving.decode_space_or_none(
+                task.get("action_space"), "action_space", where),
+            planner_kwargs=planner_kwargs,
+        )
+        errors, notes = saving.identity_problems(task, agent._task_identity)
+        if errors:
+            raise saving.SavedAgentError(f"{where} does not fit what it is loaded with: " + "; ".join(errors))
+        for note in notes:
+            warnings.warn(f"{where}: {note}", stacklevel=2)
+        seed = data.get("random_seed")
+        if seed is not None:
+            agent.set_random_seed(seed)
+        if data.get("plan_states") is not None:
+            agent._plan_states = saving.decode_plan_states(data["plan_states"], saved.tensors, agent.planner, where)
+        return agent
+
+    @staticmethod
+    def _objects_to_pass_again(task: dict[str, Any], **given: Any) -> list[str]:
+        """What a saved agent's ``task`` identity needs passed to :meth:`load` again (objects are not saved)."""
+        missing = []
+        model, cost = task.get("model") or {}, task.get("cost") or {}
+        if model.get("given") and given["model"] is None:
+            missing.append(f"it was saved with its own model {model.get('name')!r}: pass model=")
+        if cost.get("given") and given["cost"] is None:
+            missing.append(f"it was saved with its own cost {cost.get('name')!r}: pass cost= (and terminal_cost=)")
+        if given["env"] is None and task.get("env_id") is not None and not (model.get("given") and cost.get("given")):
+            name = task["env_id"]
+            missing.append(f"it was saved for the env {name!r}: pass env= (e.g. gym.make({name!r}))")
+        gradient = task.get("gradient_model")
+        if isinstance(gradient, dict) and given["gradient_model"] is None:
+            missing.append(f"it was saved with the gradient model object {gradient.get('object')!r}: pass "
+                           "gradient_model=")
+        reference = task.get("reference")
+        if isinstance(reference, dict) and "object" in reference and given["reference"] is None:
+            missing.append(f"it was saved with the reference policy {reference['object']!r}: pass reference=")
+        saved_kwargs = task.get("planner_kwargs") or {}
+        if saved_kwargs and not given["planner_kwargs"]:
+            missing.append(f"it was saved with planner_kwargs {sorted(saved_kwargs)}: pass planner_kwargs=")
+        return missing
 
     @property
     def last_diagnostics(self) -> PlanDiagnostics | None:
@@ -302,7 +521,8 @@ class MPCAgent:
             # and the reference touch it; planner.plan checks again (its own entry point)
             return [check_plan_state(p, self.planner, f"state[{i}]") for i, p in enumerate(state)]
         if len(self._plan_states) != n:
-            seeds = [(self.config.seed + i) % 2**64 for i in range(n)]  # a torch seed has 64 bits
+            base = self.config.seed if self._random_seed is None else self._random_seed  # (set_random_seed)
+            seeds = [(base + i) % 2**64 for i in range(n)]  # a torch seed has 64 bits
             self._plan_states = [self.planner.initial_state(seed) for seed in seeds]
         return list(self._plan_states)
 

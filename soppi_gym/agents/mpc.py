@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from soppi_gym.agents.base import MPCAgent
+from soppi_gym.agents.saving import SavedAgentError, read_agent_file
 from soppi_gym.core import (
     MPPIConfig,
     MPPIPlanner,
@@ -16,7 +17,7 @@ from soppi_gym.core import (
     SVGMPPIPlanner,
 )
 
-__all__ = ["AGENTS", "MPPIAgent", "SOPPIAgent", "SVGMPPIAgent", "SteinMPCAgent", "make_agent"]
+__all__ = ["AGENTS", "MPPIAgent", "SOPPIAgent", "SVGMPPIAgent", "SteinMPCAgent", "load_agent", "make_agent"]
 
 
 class MPPIAgent(MPCAgent):
@@ -74,3 +75,19 @@ def make_agent(name: str, env: Any = None, **kwargs: Any) -> MPCAgent:
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; expected one of {sorted(AGENTS)}")
     return AGENTS[name](env, **kwargs)
+
+
+def load_agent(path: Any, env: Any = None, **kwargs: Any) -> MPCAgent:
+    """The agent saved in ``path`` (by :meth:`MPCAgent.save`), loaded with the class the file names (one of
+    :data:`AGENTS`): ``load_agent("soppi_cartpole.zip", env=env)``; ``kwargs`` as :meth:`MPCAgent.load`.
+
+    Raises:
+        ValueError: naming the file, as :meth:`MPCAgent.load`, or when it names no agent class of :data:`AGENTS`.
+    """
+    saved = read_agent_file(path)
+    name = saved.description["agent_class"]
+    classes = {cls.__name__: cls for cls in AGENTS.values()}
+    if name not in classes:
+        raise SavedAgentError(f"saved agent {str(saved.path)!r} is a {name}, not one of {sorted(classes)}: load it "
+                              f"with its own class ({name}.load)")
+    return classes[name].load(saved.path, env, **kwargs)

@@ -26,7 +26,9 @@ __all__ = [
     "TaskHyperparameters",
     "TaskProvider",
     "get_planning_task",
+    "is_gymnasium_vector_env",
     "register_task_provider",
+    "vector_sub_envs",
 ]
 
 
@@ -91,9 +93,11 @@ class TaskProvider(NamedTuple):
     """A registered way to make the planning task of envs that do not describe themselves."""
 
     matches: Callable[[Any], bool]
-    """``matches(env) -> bool``: whether this provider plans for ``env`` (a Gymnasium env or a VecEnv)."""
+    """``matches(env) -> bool``: whether this provider plans for ``env`` (a Gymnasium env or a VecEnv; for a
+    Gymnasium vector env it is asked about the vector env, then about its first sub-env)."""
     make: Callable[..., PlanningTask]
-    """``make(env, cost=None, nthread=None) -> PlanningTask``."""
+    """``make(env, cost=None, nthread=None) -> PlanningTask`` (a vector env is passed whole: its sub-envs are
+    ``env.envs``)."""
     description: str
     """What the provider recognises, for error messages (``"a MuJoCo env (env.unwrapped.model / .data)"``)."""
 
@@ -113,22 +117,57 @@ def _is_vec_env(env: Any) -> bool:
     return hasattr(env, "env_method") and hasattr(env, "num_envs")  # a Stable-Baselines3 VecEnv
 
 
+def is_gymnasium_vector_env(env: Any) -> bool:
+    """Whether ``env`` is one of Gymnasium's own vector envs (``gym.make_vec``: a ``SyncVectorEnv``, whose
+    sub-envs are in ``env.envs``, or an ``AsyncVectorEnv``, whose sub-envs live in other processes)."""
+    return (hasattr(env, "num_envs") and hasattr(env, "single_observation_space")
+            and hasattr(env, "call") and not _is_vec_env(env))
+
+
+def vector_sub_envs(env: Any) -> list[Any] | None:
+    """The sub-envs of a vector env that keeps them in this process (a SB3 ``DummyVecEnv``'s or a Gymnasium
+    ``SyncVectorEnv``'s ``.envs``), or None for a single env.
+
+    Raises:
+        TypeError: for a vector env whose sub-envs live in other processes (SB3's ``SubprocVecEnv``,
+            Gymnasium's ``AsyncVectorEnv``): the agent must read their simulators in this process.
+    """
+    if not (_is_vec_env(env) or is_gymnasium_vector_env(env)):
+        return None
+    envs = getattr(env, "envs", None)
+    if envs is None:
+        fix = ('make it with gym.make_vec(id, num_envs=n, vectorization_mode="sync")'
+               if is_gymnasium_vector_env(env) else "use a DummyVecEnv")
+        raise TypeError(
+            f"{type(env).__name__} keeps its envs in other processes, so the agent cannot read their simulators "
+            f"or planning tasks; {fix} (or pass model= and cost=)"
+        )
+    return list(envs)
+
+
 def get_planning_task(env: Any, cost: Cost | None = None, nthread: int | None = None) -> PlanningTask:
     """The :class:`PlanningTask` of ``env``: ``env.unwrapped.planning_task()`` (or the first env's, for a
-    Stable-Baselines3 VecEnv), else the first registered provider's that matches the env (for a MuJoCo env:
-    simulator rollouts with ``cost`` or the shipped one).
+    Stable-Baselines3 ``DummyVecEnv`` or a Gymnasium ``SyncVectorEnv``), else the first registered provider's
+    that matches the env (for a vector env: the env or its first sub-env; the provider is then given the
+    vector env, whose ``.envs`` it plans; for a MuJoCo env: simulator rollouts with ``cost`` or the shipped one).
 
     Args:
-        env: a Gymnasium env or a Stable-Baselines3 VecEnv.
+        env: a Gymnasium env, a Gymnasium vector env in this process (``gym.make_vec(id, num_envs=n)``, whose
+            default ``vectorization_mode`` is ``"sync"``) or a Stable-Baselines3 VecEnv.
         cost: for provider-made tasks, the cost to plan with (default: the provider's, e.g. the cost shipped
             for a MuJoCo env).
         nthread: for provider-made tasks, the rollout threads (default: the CPU cores available).
 
     Raises:
         TypeError: when the env provides no planning task and no provider recognises it (then pass
-            ``model=`` and ``cost=`` to the agent).
+            ``model=`` and ``cost=`` to the agent), or it is a vector env whose sub-envs live in other
+            processes (``AsyncVectorEnv``, ``SubprocVecEnv``).
     """
-    if _is_vec_env(env):
+    first = None
+    if is_gymnasium_vector_env(env):
+        first = vector_sub_envs(env)[0]  # (an AsyncVectorEnv raises, naming vectorization_mode="sync")
+        base = getattr(first, "unwrapped", first)
+    elif _is_vec_env(env):
         try:
             return env.env_method("planning_task", indices=[0])[0]
         except AttributeError:
@@ -138,7 +177,7 @@ def get_planning_task(env: Any, cost: Cost | None = None, nthread: int | None = 
     if isinstance(base, PlanningTaskProvider):
         return base.planning_task()
     for provider in TASK_PROVIDERS.values():
-        if provider.matches(env):
+        if provider.matches(env) or (first is not None and provider.matches(first)):
             return provider.make(env, cost=cost, nthread=nthread)
     if hasattr(env, "env_method") and not hasattr(env, "envs"):
         raise TypeError(

@@ -27,7 +27,9 @@ if "soppi_gym/CartPoleSwingUp-v0" not in registry:
     register(
         id="soppi_gym/CartPoleSwingUp-v0",
         entry_point="soppi_gym.envs.cartpole_swingup:CartPoleSwingUpEnv",
-    )  # the env truncates itself after episode_seconds (10 s by default)
+        max_episode_steps=500,
+    )  # 500 steps = the default 10 s at dt 0.02 s, as the env truncates itself after episode_seconds; a longer
+    # episode also needs gym.make(..., max_episode_steps=n) (Gymnasium's TimeLimit cuts at the registered 500)
 
 if "soppi_gym/Walker2dStairs-v0" not in registry:
     register(

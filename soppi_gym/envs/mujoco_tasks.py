@@ -36,10 +36,13 @@ __all__ = [
 
 
 def env_name(env: Any) -> str | None:
-    """The env's registered name without its version (``"Hopper"`` for ``Hopper-v5``), or None."""
+    """The env's registered name without its version (``"Hopper"`` for ``Hopper-v5``), or None. For a vector
+    env (a SB3 ``DummyVecEnv``, a Gymnasium ``SyncVectorEnv`` or ``AsyncVectorEnv``): its spec's (``gym.make_vec``
+    sets one), else its first sub-env's where the sub-envs are in this process."""
     spec = getattr(env, "spec", None) or getattr(getattr(env, "unwrapped", None), "spec", None)
-    if spec is None and hasattr(env, "envs"):  # a DummyVecEnv
-        spec = getattr(env.envs[0], "spec", None)
+    if spec is None and getattr(env, "envs", None):  # a DummyVecEnv or SyncVectorEnv built by hand
+        first = env.envs[0]
+        spec = getattr(first, "spec", None) or getattr(getattr(first, "unwrapped", None), "spec", None)
     if spec is None:
         return None
     return spec.id.split("/")[-1].rsplit("-v", 1)[0]
@@ -110,10 +113,11 @@ class SimulatorStateReader:
 
 
 def mujoco_planning_task(env: Any, cost: Cost | None = None, nthread: int | None = None) -> PlanningTask:
-    """The :class:`PlanningTask` of a Gymnasium MuJoCo env (or a DummyVecEnv of them).
+    """The :class:`PlanningTask` of a Gymnasium MuJoCo env (or a SB3 ``DummyVecEnv`` or Gymnasium
+    ``SyncVectorEnv`` of them: the task's ``state_from_env(i)`` reads sub-env i's simulator).
 
     Args:
-        env: the env; its simulator is found through ``env.unwrapped``.
+        env: the env; its simulator is found through ``env.unwrapped`` (each sub-env's, for a vector env).
         cost: the task cost; default: the shipped cost for the env (see :data:`MUJOCO_COSTS`).
         nthread: rollout threads (default: the CPU cores available).
 
