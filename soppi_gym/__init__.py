@@ -14,6 +14,7 @@ from soppi_gym.agents import (
     SOPPIAgent,
     SteinMPCAgent,
     SVGMPPIAgent,
+    load_agent,
     make_agent,
 )
 from soppi_gym.core import MPPIConfig, SOPPIConfig
@@ -35,6 +36,7 @@ __all__ = [
     "SVGMPPIAgent",
     "SteinMPCAgent",
     "costs",
+    "load_agent",
     "make_agent",
     "make_plannable",
 ]

@@ -15,7 +15,7 @@ def assert_swings_up(name: str, within_seconds: float, steps: int, **hyperparame
     env = gym.make("soppi_gym/CartPoleSwingUp-v0")
     agent = make_agent(name, env, **hyperparameters)
     metrics = cartpole_metrics(run_episode(agent, env, max_steps=steps).states, env.unwrapped.dt)
-    settled = metrics["t_settle_theta_10pct"]
+    settled = metrics["ts_theta_10"]
     assert settled is not None and settled <= within_seconds, metrics
 
 

@@ -32,10 +32,22 @@ def test_cartpole_metrics_wrap_theta_and_cover_the_table():
     states = np.stack([x, np.zeros_like(t), theta, np.zeros_like(t)], axis=1)
     metrics = cartpole_metrics(states, 0.02)
     assert tuple(metrics) == CARTPOLE_METRIC_NAMES
-    assert metrics["t_settle_theta_2pct"] == pytest.approx(1.0)
-    assert metrics["t_settle_x_0.25m"] == pytest.approx(2.0) and metrics["t_settle_x_0.5m"] == pytest.approx(2.0)
+    assert metrics["ts_theta_2"] == pytest.approx(1.0)
+    assert metrics["ts_x_0.25"] == pytest.approx(2.0) and metrics["ts_x_0.5"] == pytest.approx(2.0)
     assert metrics["mse_theta"] == pytest.approx((50 * math.pi**2 + 200 * 0.01**2) / 250)
     never = cartpole_metrics(np.tile([[3.0, 0.0, math.pi, 0.0]], (10, 1)), 0.02)
-    assert never["t_settle_x_0.5m"] is None and never["t_settle_theta_10pct"] is None
+    assert never["ts_x_0.5"] is None and never["ts_theta_10"] is None
     with pytest.raises(ValueError, match="states"):
         cartpole_metrics(np.zeros((5, 3)), 0.02)
+
+
+def test_the_demo_and_the_app_name_the_cartpole_metrics_alike():
+    """Issue 18: the demo printed t_settle_x_0.25m where the app's records say ts_x_0.25."""
+    from soppi_gym.experiments.app import TASK_METRICS
+    from soppi_gym.experiments.metrics import CARTPOLE_METRIC_NAMES
+    from soppi_gym.experiments.runner import EpisodeResult
+
+    states = np.zeros((5, 4))
+    episode = EpisodeResult(states, np.zeros((4, 1)), np.zeros(4), np.zeros(4), 0.02)
+    assert set(TASK_METRICS["cartpole"](episode)) == set(CARTPOLE_METRIC_NAMES) == set(cartpole_metrics(states, 0.02))
+    assert "ts_x_0.25" in CARTPOLE_METRIC_NAMES and "ts_theta_10" in CARTPOLE_METRIC_NAMES

@@ -20,7 +20,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 RUNS = HERE / "runs"
 SETTINGS = [("mppi", "noise"), ("mppi", "samples"), ("soppi", "noise"), ("soppi", "samples")]
-METRICS = ("mse_theta", "mse_x", "t_settle_theta_5pct", "t_settle_theta_10pct", "t_settle_x_0.5m")
+METRICS = ("mse_theta", "mse_x", "ts_theta_5", "ts_theta_10", "ts_x_0.5")
 
 
 def run_one(name: str, update: str, seed: int, steps: int) -> Path:

@@ -28,30 +28,14 @@ from soppi_gym.core.checks import SEED_RANGE, is_int
 from soppi_gym.core.task import PlanningTask
 from soppi_gym.costs.callable import as_cost
 from soppi_gym.envs import get_planning_task  # (the package: importing it registers the MuJoCo task provider)
+from soppi_gym.envs.defaults.common import overlay
 from soppi_gym.envs.wrappers import real_array
 from soppi_gym.models.gradients import GRADIENT_MODELS, resolve_gradient_model
 
-__all__ = ["DISPLACED_BY", "MPCAgent", "merge_task_defaults"]
+__all__ = ["MPCAgent"]
 
 _Agent = TypeVar("_Agent", bound="MPCAgent")
 
-
-
-DISPLACED_BY: dict[str, str] = {"sigma_fraction": "noise_sigma", "target_ess": "temperature"}
-"""A user's keyword (key) that displaces the task's tuned value of another field (value): asking for σ as a
-fraction of the action box, or for an adaptive λ with a target ESS, means the task's fixed σ or λ no longer
-applies (a config refuses both)."""
-
-
-def merge_task_defaults(task_values: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
-    """The config's keywords: the task's tuned values, overridden by the user's ``given`` keywords, where a
-    given ``sigma_fraction`` drops the task's ``noise_sigma`` and a given ``target_ess`` drops the task's
-    ``temperature`` (:data:`DISPLACED_BY`; explicit values of both still meet the config's error)."""
-    merged = dict(task_values)
-    for keyword, displaced in DISPLACED_BY.items():
-        if given.get(keyword) is not None and displaced not in given:
-            merged.pop(displaced, None)
-    return {**merged, **given}
 
 
 class MPCAgent:
@@ -147,7 +131,9 @@ class MPCAgent:
         self.observation_space = observation_space or self._env_space(env, "observation_space")
         self.action_space = action_space or self._env_space(env, "action_space")
         if config is None:
-            config = self._make_config(merge_task_defaults(self._task_defaults(task, hyperparameters), hyperparameters))
+            # the user's keywords over the task's values; a given sigma_fraction (target_ess) drops the task's
+            # noise_sigma (temperature), as the config refuses both (envs.defaults.common.EXCLUSIVE_FIELDS)
+            config = self._make_config(overlay(self._task_defaults(task, hyperparameters), hyperparameters))
         elif hyperparameters:
             raise ValueError(
                 f"pass either config= or hyperparameter keywords, not both (got {sorted(hyperparameters)})"

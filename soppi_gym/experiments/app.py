@@ -65,16 +65,7 @@ _FIRST_ACTION_SAMPLES = 1000
 
 
 def _cartpole_task_metrics(episode: EpisodeResult, env: Any = None) -> dict[str, float | None]:
-    m = cartpole_metrics(episode.states, episode.dt)
-    return {
-        "mse_x": m["mse_x"],
-        "mse_theta": m["mse_theta"],
-        "ts_x_0.25": m["t_settle_x_0.25m"],
-        "ts_x_0.5": m["t_settle_x_0.5m"],
-        "ts_theta_2": m["t_settle_theta_2pct"],
-        "ts_theta_5": m["t_settle_theta_5pct"],
-        "ts_theta_10": m["t_settle_theta_10pct"],
-    }
+    return cartpole_metrics(episode.states, episode.dt)  # the same names as the demo's
 
 
 def _return_metrics(episode: EpisodeResult, env: Any = None) -> dict[str, float | None]:

@@ -14,14 +14,15 @@ __all__ = ["CARTPOLE_METRIC_NAMES", "cartpole_metrics", "mse", "settling_time", 
 
 CARTPOLE_METRIC_NAMES = (
     "mse_x",
-    "t_settle_x_0.25m",
-    "t_settle_x_0.5m",
+    "ts_x_0.25",
+    "ts_x_0.5",
     "mse_theta",
-    "t_settle_theta_2pct",
-    "t_settle_theta_5pct",
-    "t_settle_theta_10pct",
+    "ts_theta_2",
+    "ts_theta_5",
+    "ts_theta_10",
 )
-"""The columns of the paper's cart-pole table, in its order."""
+"""The columns of the paper's cart-pole table, in its order: the names the demo prints and the app records
+(``ts_x_0.25``: settling time of x into ±0.25 m; ``ts_theta_10``: of θ into ±10 % of π)."""
 
 
 def wrap_angle_np(theta: np.ndarray) -> np.ndarray:
@@ -73,10 +74,10 @@ def cartpole_metrics(states: np.ndarray, dt: float) -> dict[str, float | None]:
     x, theta = states[:, 0], wrap_angle_np(states[:, 2])
     return {
         "mse_x": mse(x),
-        "t_settle_x_0.25m": settling_time(x, 0.25, dt),
-        "t_settle_x_0.5m": settling_time(x, 0.5, dt),
+        "ts_x_0.25": settling_time(x, 0.25, dt),
+        "ts_x_0.5": settling_time(x, 0.5, dt),
         "mse_theta": mse(theta),
-        "t_settle_theta_2pct": settling_time(theta, 0.02 * math.pi, dt),
-        "t_settle_theta_5pct": settling_time(theta, 0.05 * math.pi, dt),
-        "t_settle_theta_10pct": settling_time(theta, 0.10 * math.pi, dt),
+        "ts_theta_2": settling_time(theta, 0.02 * math.pi, dt),
+        "ts_theta_5": settling_time(theta, 0.05 * math.pi, dt),
+        "ts_theta_10": settling_time(theta, 0.10 * math.pi, dt),
     }
