@@ -340,24 +340,36 @@ def grid(args: argparse.Namespace) -> dict[str, Any]:
     return best
 
 
-def load_tuned(args: argparse.Namespace) -> tuple[dict[str, dict[str, float]], str]:
-    """The tuned (σ fraction, fixed λ) per env: from ``--tuned`` files (the tuning helper's ``tuned.json``,
-    one per env: ``--tuned reacher=tune/mppi/reacher/tuned.json``), else the grid's best."""
-    tuned: dict[str, dict[str, float]] = {}
-    source = "grid"
-    for item in args.tuned or []:
-        env_key, _, path = item.partition("=")
-        data = read_json(Path(path))
-        if data is None:
-            raise SystemExit(f"--tuned {item}: cannot read {path}")
-        params = data.get("best_params", data.get("params", data))
-        flat = {k.split(".")[-1]: v for k, v in params.items()}
-        tuned[env_key] = {"sigma_fraction": float(flat["sigma_fraction"]), "temperature": float(flat["temperature"])}
-        source = "tuning helper"
+def load_tuned(args: argparse.Namespace) -> tuple[dict[str, dict[str, Any]], str]:
+    """The tuned (σ fraction, fixed λ) per ``"planner:env"``: from ``--tuned`` files (the tuning helper's
+    ``tuned.json``, one per env, optionally per planner: ``--tuned reacher=tune/mppi/reacher/tuned.json
+    soppi:reacher=tune/soppi/reacher/tuned.json``; an entry without a planner serves both unless one names
+    it; setting ``tuned_helper``), else the grid's best (``grid_best.json``, MPPI's for both; setting
+    ``tuned``)."""
+    tuned: dict[str, dict[str, Any]] = {}
+    if args.tuned:
+        for item in args.tuned:
+            target, _, path = item.partition("=")
+            planner, _, env_key = target.rpartition(":")
+            data = read_json(Path(path))
+            if data is None or env_key not in STEPS or planner not in ("", "mppi", "soppi"):
+                raise SystemExit(f"--tuned {item}: expected [PLANNER:]ENV=PATH with ENV in {list(STEPS)}, PLANNER "
+                                 "mppi or soppi, and a readable PATH")
+            params = data.get("values") or (data.get("best") or {}).get("params") or data
+            flat = {k.split(".")[-1]: v for k, v in params.items()}
+            value = {"sigma_fraction": float(flat["sigma_fraction"]), "temperature": float(flat["temperature"]),
+                     "file": path, "budget": data.get("budget"), "objective": data.get("objective"),
+                     "tuned_with": data.get("planner", planner or "mppi")}
+            for name in [planner] if planner else ["mppi", "soppi"]:
+                if planner or f"{name}:{env_key}" not in tuned:
+                    tuned[f"{name}:{env_key}"] = value
+        return tuned, "tuned_helper"
     grid_best = read_json(Path(args.out) / "grid_best.json") or {}
     for env_key, values in grid_best.items():
-        tuned.setdefault(env_key, {"sigma_fraction": values["sigma_fraction"], "temperature": values["temperature"]})
-    return tuned, source
+        for name in ("mppi", "soppi"):  # tuned once, with MPPI
+            tuned[f"{name}:{env_key}"] = {"sigma_fraction": values["sigma_fraction"],
+                                          "temperature": values["temperature"], "tuned_with": "mppi"}
+    return tuned, "tuned"
 
 
 # -- evaluation -------------------------------------------------------------------------------------
@@ -370,17 +382,19 @@ def evaluate(args: argparse.Namespace) -> None:
     out = Path(args.out)
     fraction, ess = chosen(args)
     tuned, source = load_tuned(args)
-    for planner, n in (("mppi", args.seeds), ("soppi", args.soppi_seeds)):
-        jobs = [(e, s, seed) for seed in range(n) for e in args.envs for s in ("default", "tuned")
-                if s == "default" or e in tuned]
+    planners = [("mppi", args.seeds), ("soppi", args.soppi_seeds)]
+    for planner, n in [p for p in planners if p[0] in args.planners]:
+        jobs = [(e, s, seed) for seed in range(n) for e in args.envs for s in ("default", source)
+                if s == "default" or f"{planner}:{e}" in tuned]
         for e, setting, seed in progress(jobs, f"eval {planner}"):
             env = gym.make(ENV_COSTS[e].env_id)
             if setting == "default":
                 kwargs, mode = default_kwargs(env, fraction, ess)
                 extra = {"phase": "eval", "defaults": mode}
             else:
-                kwargs = fixed_kwargs(env, tuned[e]["sigma_fraction"], tuned[e]["temperature"])
-                extra = {"phase": "eval", "tuned_source": source, "tuned": tuned[e]}
+                values = tuned[f"{planner}:{e}"]
+                kwargs = fixed_kwargs(env, values["sigma_fraction"], values["temperature"])
+                extra = {"phase": "eval", "tuned_source": source, "tuned": values}
             env.close()
             run_episode(out, e, planner, setting, seed, kwargs, args.nthread, extra)
 
@@ -472,14 +486,14 @@ def within(default: float, tuned: float, higher_is_better: bool) -> bool:
     return default >= tuned - margin if higher_is_better else default <= tuned + margin
 
 
-def comparison_rows(runs: list[dict[str, Any]], envs: list[str]) -> list[str]:
-    """The default-vs-tuned table's rows (markdown)."""
+def comparison_rows(runs: list[dict[str, Any]], envs: list[str], tuned_label: str = "tuned") -> list[str]:
+    """The default-vs-tuned table's rows (markdown), against the setting ``tuned_label``."""
     rows = []
     for e in envs:
         for planner in ("mppi", "soppi"):
-            by = {s: {r["seed"]: r for r in runs if r["env"] == e and r["planner"] == planner and r["setting"] == s}
-                  for s in ("default", "tuned")}
-            if not by["default"]:
+            by = {s: {r["seed"]: r for r in runs if r["env"] == e and r["planner"] == planner and r["setting"] == t}
+                  for s, t in (("default", "default"), ("tuned", tuned_label))}
+            if not by["default"] or not by["tuned"]:
                 continue
             d = {s: primary(r) for s, r in by["default"].items()}
             t = {s: primary(r) for s, r in by["tuned"].items()}
@@ -551,12 +565,31 @@ def report(args: argparse.Namespace) -> None:
         for e, b in grid_best.items():
             lines.append(f"- {e}: " + ", ".join(f"{k}: {v:.4g}" for k, v in b["means"].items()))
         lines.append("")
-    rows = comparison_rows([r for r in runs if r.get("phase") == "eval"], list(STEPS))
-    if rows:
-        lines += ["## Default vs tuned (evaluation seeds 0 … n−1, paired)", "",
+    for tuned_label, title in (("tuned", "the grid's best σ fraction and fixed λ"),
+                               ("tuned_helper", "the tuning helper's tuned.json")):
+        rows = comparison_rows([r for r in runs if r.get("phase") == "eval"], list(STEPS), tuned_label)
+        if not rows:
+            continue
+        lines += [f"## Default vs tuned ({title}; evaluation seeds 0 … n−1, paired)", "",
+                  "Headline metric per env; the tuned column's σ and λ were tuned with the planner named in "
+                  "the records (`tuned.tuned_with`; the grid's: MPPI's for both planners). "
+                  "default/tuned is the ratio of the means; within 25 %: the default's mean is at most 25 % of "
+                  "|tuned| worse than tuned's (or better).", "",
                   "| env | planner | metric | default | tuned | tuned σ, λ | default/tuned | paired t-test p | n |"
                   " within 25 % | default ms/step | tuned ms/step |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""]
+    evals = [r for r in runs if r.get("phase") == "eval"]
+    if evals:
+        lines += ["All metrics of the evaluation runs (mean ± std over the seeds; ms/step: MPPI one thread):", "",
+                  "| env | planner | setting | n | metrics | steps run | median λ |", "|---|---|---|---|---|---|---|"]
+        for key in sorted({(r["env"], r["planner"], r["setting"]) for r in evals}):
+            group = [r for r in evals if (r["env"], r["planner"], r["setting"]) == key]
+            metrics = ", ".join(f"{m} {fmt(r['metrics'][m] for r in group)}" for m in group[0]["metrics"])
+            lam = fmt(r["lambda_median"] for r in group) if group[0]["lambda_median"] is not None else "–"
+            lines.append(f"| {key[0]} | {key[1].upper()} | {key[2]} | {len(group)} | {metrics} | "
+                         f"{fmt(r['steps_run'] for r in group)} | {lam} |")
+        lines.append("")
+    if any(r.get("setting") == "default" for r in runs):
         modes = sorted({r.get("defaults", "") for r in runs if r.get("setting") == "default"})
         lines += [f"Default runs' keywords: {', '.join(modes)} (library: none given; emulated: the chosen "
                   "σ fraction and target ESS spelled out because the library's constants differed or were absent).",
@@ -593,8 +626,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--soppi-seeds", type=int, default=3, help="evaluation seeds 0 … n−1 for SOPPI")
     parser.add_argument("--fraction", type=float, default=None, help="override the chosen σ fraction")
     parser.add_argument("--ess", type=float, default=None, help="override the chosen target ESS")
-    parser.add_argument("--tuned", nargs="*", default=None, metavar="ENV=PATH",
+    parser.add_argument("--tuned", nargs="*", default=None, metavar="[PLANNER:]ENV=PATH",
                         help="the tuning helper's tuned.json per env (instead of the grid's best)")
+    parser.add_argument("--planners", nargs="+", default=["mppi", "soppi"], choices=["mppi", "soppi"])
     parser.add_argument("--nthread", type=int, default=1, help="MuJoCo rollout threads")
     args = parser.parse_args(argv)
     {"sweep": sweep, "grid": grid, "eval": evaluate, "cartpole": cartpole, "report": report}[args.phase](args)
