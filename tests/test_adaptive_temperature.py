@@ -10,22 +10,38 @@ import torch
 import soppi_gym  # noqa: F401
 from soppi_gym import MPPIAgent, SOPPIAgent
 from soppi_gym.core import MPPIConfig, SOPPIConfig, adaptive_temperature, effective_sample_size, mppi_weights
-from soppi_gym.core.weighting import TEMPERATURE_RANGE
+from soppi_gym.core.weighting import MIN_TARGET_ESS, cost_spread
 
 INF, NAN = float("inf"), float("nan")
 
 
-@pytest.mark.parametrize("k", [16, 256])
-@pytest.mark.parametrize("target", [0.05, 0.1, 0.5, 0.9])
+@pytest.mark.parametrize("k", [3, 16, 256])
+@pytest.mark.parametrize("target", [0.02, 0.05, 0.1, 0.5, 0.9, 1.0])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_bisection_reaches_the_target_ess(k, target, seed):
+def test_the_search_reaches_the_target_ess_never_fewer_than_five_samples(k, target, seed):
     generator = torch.Generator().manual_seed(seed)
-    for scale in (1e-2, 1.0, 1e3):
+    for scale in (1e-8, 1e-2, 1.0, 1e3, 1e8):
         costs = scale * torch.randn(k, generator=generator, dtype=torch.float64).exp()
         lam = adaptive_temperature(costs, target)
         assert lam.ndim == 0 and lam.dtype == costs.dtype and 0 < lam.item() < math.inf
         ess = effective_sample_size(mppi_weights(costs, lam)).item()
-        assert ess == pytest.approx(max(target * k, 1.0), rel=1e-3, abs=1e-3)
+        expected = min(max(target * k, min(MIN_TARGET_ESS, k)), k)
+        assert ess == pytest.approx(expected, rel=2e-3, abs=1e-3)
+
+
+def test_lambda_scales_with_the_costs_and_ignores_an_offset():
+    costs = torch.rand(256, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    lam = adaptive_temperature(costs, 0.02)
+    assert adaptive_temperature(1e6 * costs, 0.02).item() == pytest.approx(1e6 * lam.item(), rel=1e-6)
+    assert adaptive_temperature(costs + 1e4, 0.02).item() == pytest.approx(lam.item(), rel=1e-6)
+
+
+def test_cost_spread_is_finite_free_of_offsets_and_nan():
+    assert cost_spread(torch.tensor([1.0, 3.0])).item() == pytest.approx(1.0)
+    assert cost_spread(torch.tensor([1001.0, 1003.0])).item() == pytest.approx(1.0)
+    assert cost_spread(torch.tensor([NAN, 1.0, 3.0, INF])).item() == pytest.approx(1.0)
+    assert cost_spread(torch.tensor([-250.0])).item() == pytest.approx(250.0)  # one sequence: its magnitude
+    assert cost_spread(torch.tensor([NAN, NAN])).item() == 1.0 and cost_spread(torch.zeros(3)).item() == 1.0
 
 
 def test_effective_sample_size():
@@ -54,7 +70,7 @@ def test_effective_sample_size():
 def test_never_nan(costs, target, dtype):
     costs = torch.tensor(costs, dtype=dtype)
     lam = adaptive_temperature(costs, target)
-    assert torch.isfinite(lam) and TEMPERATURE_RANGE[0] * 0.999 <= lam.item() <= TEMPERATURE_RANGE[1] * 1.001
+    assert torch.isfinite(lam) and lam.item() > 0
     weights = mppi_weights(costs, lam)
     assert torch.isfinite(weights).all() and weights.sum().item() == pytest.approx(1.0, rel=1e-5)
     assert torch.isfinite(effective_sample_size(weights))
@@ -92,7 +108,7 @@ def test_agent_with_target_ess_records_temperature_and_ess(agent_class):
         extras = agent.last_diagnostics.extras
         lam, ess = extras["temperature"], extras["ess"]
         assert lam.ndim == 0 and ess.ndim == 0 and torch.isfinite(lam) and lam.item() > 0
-        assert ess.item() == pytest.approx(0.1 * 32, rel=1e-2)
+        assert ess.item() == pytest.approx(MIN_TARGET_ESS, rel=1e-2)  # 0.1 × 32 = 3.2 < 5: the floor
         weights = agent.last_diagnostics.weights
         torch.testing.assert_close(weights, mppi_weights(agent.last_diagnostics.costs, lam), rtol=0, atol=0)
         observation, *_ = env.step(action)

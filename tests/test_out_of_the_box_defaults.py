@@ -21,10 +21,16 @@ from soppi_gym.core import (
     SVGMPPIConfig,
     SVGMPPIPlanner,
 )
+from soppi_gym.core.weighting import MIN_TARGET_ESS
 from soppi_gym.envs.cartpole_swingup import cartpole_swingup_cost
 from soppi_gym.models.cartpole import CartPoleDynamics
 
 CONFIGS = [MPPIConfig, SOPPIConfig, SteinMPCConfig, SVGMPPIConfig]
+
+
+def _expected_ess(k):
+    # the default target: 0.02 K, never fewer than 5 samples (or K)
+    return min(max(DEFAULT_TARGET_ESS * k, min(MIN_TARGET_ESS, k)), k)
 AGENTS = [MPPIAgent, SOPPIAgent, SteinMPCAgent, SVGMPPIAgent]
 
 
@@ -124,7 +130,7 @@ def test_every_planner_runs_out_of_the_box_on_a_stock_env_and_records_lambda_and
         if agent_class is SVGMPPIAgent:  # λ from the task costs; the prior's pull is added after
             assert 1.0 <= extras["ess"].item() <= 16.0
         else:
-            assert extras["ess"].item() == pytest.approx(max(DEFAULT_TARGET_ESS * 16, 1.0), rel=0.05)
+            assert extras["ess"].item() == pytest.approx(_expected_ess(16), rel=0.05)
 
 
 def test_the_adaptive_default_weights_reach_the_target_for_any_cost_scale():
@@ -146,7 +152,7 @@ def test_the_adaptive_default_weights_reach_the_target_for_any_cost_scale():
         observation, _ = env.reset(seed=0)
         agent.predict(observation)
         plans.append(agent.last_diagnostics.plan)
-        assert agent.last_diagnostics.extras["ess"].item() == pytest.approx(DEFAULT_TARGET_ESS * 64, rel=0.02)
+        assert agent.last_diagnostics.extras["ess"].item() == pytest.approx(_expected_ess(64), rel=0.02)
     torch.testing.assert_close(plans[0], plans[1], rtol=1e-3, atol=1e-3)
 
 
@@ -165,7 +171,8 @@ def test_gradient_temperature_is_the_costs_scale_for_one_sequence():
     planner = SVGMPPIPlanner(SVGMPPIConfig(noise_sigma=1.0, num_samples=8, horizon=3), CartPoleDynamics(),
                              cartpole_swingup_cost())
     assert planner.gradient_temperature(torch.tensor([-250.0])).item() == 250.0
-    assert planner.gradient_temperature(torch.tensor([0.0])).item() == pytest.approx(1e-6)
+    assert planner.gradient_temperature(torch.tensor([0.0])).item() == 1.0  # no scale: 1
+    assert planner.gradient_temperature(torch.tensor([float("nan"), 1.0, 3.0])).item() == pytest.approx(1.0)
     fixed = SVGMPPIPlanner(SVGMPPIConfig(noise_sigma=1.0, temperature=3.0, num_samples=8, horizon=3),
                            CartPoleDynamics(), cartpole_swingup_cost())
     assert fixed.gradient_temperature(torch.tensor([-250.0])) == 3.0
@@ -208,7 +215,7 @@ def test_the_app_records_lambda_and_ess_per_step_and_the_report_shows_them(tmp_p
     from soppi_gym.experiments.app import execute_run
     from soppi_gym.experiments.report import write_report
 
-    for overrides, folder in ((["agent.target_ess=0.25"], "adaptive"), ([], "fixed")):
+    for overrides, folder in ((["agent.target_ess=0.5"], "adaptive"), ([], "fixed")):
         with initialize_config_module(config_module="soppi_gym.hydra_configs", version_base=None):
             cfg = compose(config_name="config", overrides=["agent=mppi", "agent.num_samples=16", "agent.horizon=4",
                                                            "episode_steps=3", "progress=false", *overrides])
@@ -216,13 +223,13 @@ def test_the_app_records_lambda_and_ess_per_step_and_the_report_shows_them(tmp_p
         lam, ess = record["series"]["temperature"], record["series"]["ess"]
         assert len(lam) == len(ess) == 3
         if folder == "adaptive":
-            assert ess == pytest.approx([4.0] * 3, rel=0.02)
+            assert ess == pytest.approx([8.0] * 3, rel=0.02)
         else:
             assert lam == [10.0] * 3  # the cart-pole's tuned fixed λ
     text = write_report(tmp_path, figures=False).read_text()
     assert "## Temperature and effective sample size" in text
     lines = [line for line in text.splitlines() if line.startswith("| MPPI")]
-    assert any("| adaptive |" in line and "| 0.250 |" in line for line in lines), lines
+    assert any("| adaptive |" in line and "| 0.500 |" in line for line in lines), lines
     assert any("| fixed | 10.00 |" in line for line in lines), lines
 
 
@@ -240,6 +247,7 @@ def test_the_report_states_each_rows_tuning_budget(tmp_path, monkeypatch):
     text = write_report(tmp_path, figures=False).read_text()
     assert "## Tuning budget per row" in text
     assert "`soppi_gym/envs/defaults/cartpole_swingup.py` (no helper budget recorded" in text
+    assert "fixed λ = 10.0" in text and "set by the run: num_samples=8, horizon=3" in text
     monkeypatch.setattr(cartpole_swingup, "TUNING", {"mppi": {"trials": 30, "seeds": [100, 101], "episode_steps": 300,
                                                               "objective": "mse_theta", "direction": "minimize"}})
     text = write_report(tmp_path, figures=False).read_text()
@@ -298,3 +306,92 @@ def test_adaptive_weights_stay_finite_for_degenerate_costs(planner_class, num_sa
     assert torch.isfinite(last.weights).all() and last.weights.sum().item() == pytest.approx(1.0, rel=1e-5)
     if "temperature" in last.extras:
         assert torch.isfinite(last.extras["temperature"]) and last.extras["temperature"].item() > 0
+
+
+# -- review fixes -----------------------------------------------------------------------------------------
+def _tiny_run(tmp_path, folder, *overrides):
+    from hydra import compose, initialize_config_module
+
+    from soppi_gym.experiments.app import execute_run
+
+    with initialize_config_module(config_module="soppi_gym.hydra_configs", version_base=None):
+        cfg = compose(config_name="config", overrides=["agent=mppi", "agent.num_samples=8", "agent.horizon=3",
+                                                       "episode_steps=2", "progress=false", *overrides])
+    return execute_run(cfg, tmp_path / folder)
+
+
+def test_a_changed_library_default_is_another_run(tmp_path, monkeypatch):
+    from soppi_gym.core import types
+
+    first = _tiny_run(tmp_path, "run", "agent.target_ess=0.5")
+    assert first.record["planner_config"]["target_ess"] == 0.5
+    assert _tiny_run(tmp_path, "run", "agent.target_ess=0.5").skipped
+    # the library's defaults: the record holds the σ and target ESS they resolved to, so a change is a new run
+    env = gym.make("Reacher-v5")
+    agent = MPPIAgent(env, cost=_reacher_cost, num_samples=8, horizon=3, nthread=1)
+    from soppi_gym.experiments.app import resolved_planner_config
+
+    resolved = resolved_planner_config(agent)
+    assert resolved["noise_sigma"] == [0.5, 0.5] and resolved["target_ess"] == DEFAULT_TARGET_ESS
+    monkeypatch.setattr(types, "DEFAULT_SIGMA_FRACTION", 0.1)
+    monkeypatch.setattr(types, "DEFAULT_TARGET_ESS", 0.25)
+    agent = MPPIAgent(env, cost=_reacher_cost, num_samples=8, horizon=3, nthread=1)
+    changed = resolved_planner_config(agent)
+    assert changed["noise_sigma"] == pytest.approx([0.1, 0.1]) and changed["target_ess"] == 0.25
+
+
+def test_a_record_without_the_new_null_keys_is_still_this_run(tmp_path):
+    import json
+
+    first = _tiny_run(tmp_path, "run")
+    path = first.run_dir / "result.json"
+    record = json.loads(path.read_text())
+    for section in (record["identity"]["agent"], record["config"]["agent"], record["planner_config"]):
+        for key in ("sigma_fraction", "target_ess"):
+            section.pop(key, None)  # a record written before these fields existed
+    record["identity"]["env"].pop("cost", None)
+    record["config"]["env"].pop("cost", None)
+    path.write_text(json.dumps(record))
+    again = _tiny_run(tmp_path, "run")
+    assert again.skipped and again.run_dir == first.run_dir
+
+
+def test_your_own_cost_on_a_task_env_gets_the_adaptive_lambda():
+    env = gym.make("InvertedPendulum-v5")  # its task's fixed λ = 0.1 is in its shipped cost's units
+    assert MPPIAgent(env, nthread=1).config.temperature == 0.1
+    agent = MPPIAgent(env, cost=lambda x, u: 1e4 * x[:, 1] ** 2, nthread=1)
+    assert agent.config.temperature is None and agent.config.noise_sigma == 0.3  # σ: the task's, in action units
+    assert MPPIAgent(env, cost=lambda x, u: x[:, 1] ** 2, temperature=2.0, nthread=1).config.temperature == 2.0
+
+
+@pytest.mark.parametrize("bound", [3.4e38, 1e30])
+def test_huge_bounds_count_as_unbounded(bound):
+    with pytest.raises(ValueError, match=r"unbounded.*pass noise_sigma="):
+        MPPIConfig(action_low=-bound, action_high=bound).resolved_noise_sigma()
+
+
+def test_a_cost_function_with_a_default_argument_is_not_taken_for_a_factory():
+    from soppi_gym.experiments.app import build_cost
+
+    env = gym.make("soppi_gym/CartPoleSwingUp-v0")
+    assert build_cost({"_target_": "hydra.utils.get_method", "path": f"{__name__}._module_cost"}, env) is _module_cost
+    assert build_cost({"_target_": "hydra.utils.get_method", "path": f"{__name__}._module_factory"},
+                      env) is _module_cost
+
+
+def _module_cost(x, u=None):
+    return (x**2).sum(-1)
+
+
+def _module_factory(env):
+    return _module_cost
+
+
+def test_stein_mpc_records_its_lambda_and_ess():
+    env = gym.make("soppi_gym/CartPoleSwingUp-v0")
+    agent = SteinMPCAgent(env, num_samples=32, horizon=4, temperature=None, num_particles=4)
+    observation, _ = env.reset(seed=0)
+    agent.predict(observation)
+    extras = agent.last_diagnostics.extras
+    assert torch.isfinite(extras["temperature"]) and extras["temperature"].item() > 0
+    assert 1.0 <= extras["ess"].item() <= 32.0

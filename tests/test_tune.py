@@ -136,7 +136,9 @@ def test_trials_and_tuned_json_are_written(tmp_path, episodes):
     # the tuned fraction is what the planner used: it displaced the task's fixed σ (3 N)
     run = json.loads((out / trials[0]["runs"]["100"] / "result.json").read_text())
     assert run["planner_config"]["sigma_fraction"] == trials[0]["params"]["agent.sigma_fraction"]
-    assert run["planner_config"]["noise_sigma"] is None and run["seed"] == 100
+    high = float(gym.make("soppi_gym/CartPoleSwingUp-v0").action_space.high[0])  # σ resolved from the box
+    fraction = trials[0]["params"]["agent.sigma_fraction"]
+    assert run["planner_config"]["noise_sigma"] == pytest.approx([fraction * high]) and run["seed"] == 100
     assert run["planner_config"]["temperature"] == trials[0]["params"]["agent.temperature"]
 
 

@@ -51,7 +51,8 @@ class MPCAgent:
         model: the dynamics model (overrides the env's).
         cost: the task cost (overrides the env's): a :class:`~soppi_gym.core.types.Cost`, or a batched
             function ``cost(x_next [K, nx], u [K, nu]) -> [K]``; for MuJoCo envs ``x = [qpos, qvel]``
-            (plus ``act`` when the model has activations).
+            (plus ``act`` when the model has activations). With your own cost the task's fixed λ (tuned in
+            its cost's units) does not apply: λ is adaptive unless you pass ``temperature=``.
         terminal_cost: with a cost function, an optional ``terminal_cost(x_H [K, nx]) -> [K]``.
         gradient_model: the model derivatives are taken through, for the planners that use them (SOPPI, and
             the baselines' ``grad_mode="autograd"``; MPPI ignores it): ``"autograd"`` (through a differentiable model;
@@ -133,7 +134,10 @@ class MPCAgent:
         if config is None:
             # the user's keywords over the task's values; a given sigma_fraction (target_ess) drops the task's
             # noise_sigma (temperature), as the config refuses both (envs.defaults.common.EXCLUSIVE_FIELDS)
-            config = self._make_config(overlay(self._task_defaults(task, hyperparameters), hyperparameters))
+            task_values = self._task_defaults(task, hyperparameters)
+            if cost_given:  # the task's λ is in its own cost's units
+                task_values.pop("temperature", None)
+            config = self._make_config(overlay(task_values, hyperparameters))
         elif hyperparameters:
             raise ValueError(
                 f"pass either config= or hyperparameter keywords, not both (got {sorted(hyperparameters)})"

@@ -1,7 +1,8 @@
 """The algorithms: pure torch, no Gymnasium or MuJoCo.
 
 One module per planner, its config beside it: :mod:`~soppi_gym.core.mppi` (MPPI), :mod:`~soppi_gym.core.soppi`
-(SOPPI, Algorithm 1, derived from MPPI), :mod:`~soppi_gym.core.stein_mpc` and :mod:`~soppi_gym.core.svg_mppi`
+(SOPPI, Algorithm 1, derived from MPPI), :mod:`~soppi_gym.core.posterior_soppi` (Posterior SOPPI, an extension:
+SVGD on the MPPI posterior of whole sequences), :mod:`~soppi_gym.core.stein_mpc` and :mod:`~soppi_gym.core.svg_mppi`
 (the baselines). :mod:`~soppi_gym.core.planner` is the contract they share, :mod:`~soppi_gym.core.types` the
 protocols, base configs and plan state, :mod:`~soppi_gym.core.compiled` the ``compile=True`` execution; the
 shared maths are free functions (sampling, weighting, kernels, rollout, gradients, optim).
@@ -11,6 +12,7 @@ from soppi_gym.core.gradients import AutogradGradient
 from soppi_gym.core.kernels import median_bandwidth, pairwise_sq_distances, rbf_kernel, svgd_direction
 from soppi_gym.core.mppi import MPPIConfig, MPPIPlanner
 from soppi_gym.core.planner import Planner, check_plan_state
+from soppi_gym.core.posterior_soppi import PosteriorSOPPIConfig, PosteriorSOPPIPlanner
 from soppi_gym.core.rollout import rollout_costs, rollout_states
 from soppi_gym.core.sampling import clamp_actions, clamp_or_keep, sample_noise, shift_plan
 from soppi_gym.core.soppi import SOPPIConfig, SOPPIPlanner
@@ -50,6 +52,8 @@ __all__ = [
     "PlanState",
     "Planner",
     "PlannerConfig",
+    "PosteriorSOPPIConfig",
+    "PosteriorSOPPIPlanner",
     "SOPPIConfig",
     "SOPPIPlanner",
     "SVGMPPIConfig",

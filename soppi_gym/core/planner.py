@@ -30,7 +30,7 @@ from soppi_gym.core.types import (
     PlanState,
     resolve_dtype,
 )
-from soppi_gym.core.weighting import adaptive_temperature, effective_sample_size
+from soppi_gym.core.weighting import adaptive_temperature, cost_spread, effective_sample_size
 
 __all__ = ["Planner", "check_plan_state", "memory_limit_bytes"]
 
@@ -182,13 +182,15 @@ class Planner:
         return adaptive_temperature(costs.reshape(-1), self.config.ess_fraction)
 
     def gradient_temperature(self, costs: Tensor) -> float | Tensor:
-        """The λ of a gradient score ``−∇C / λ`` (the baselines' ``"autograd"`` modes): the fixed
-        ``temperature``, or with ``temperature=None`` the costs' own scale ``max(mean |C|, 1e-6)``, so the score
-        is a relative gradient, free of the cost's units like the adaptive weights (a bisection on the ESS has
-        nothing to go on for one sequence). Adam, those modes' default optimizer, is scale-free anyway."""
+        """The λ of a gradient score ``−∇C / λ`` and of ranking a few sequences by ``−C / λ`` (the baselines'
+        ``"autograd"`` modes): the fixed ``temperature``, or with ``temperature=None`` the costs' own scale
+        (:func:`~soppi_gym.core.weighting.cost_spread`: the mean of ``C − min C`` over the finite costs, or
+        their mean ``|C|`` for one sequence), so the score is free of the cost's units like the adaptive weights
+        (an ESS target has nothing to go on for one or a few sequences), and of NaN costs. Adam, those modes'
+        default optimizer, is scale-free anyway."""
         if self.config.temperature is not None:
             return self.config.temperature
-        return costs.detach().abs().mean().clamp_min(1e-6)
+        return cost_spread(costs)
 
     @staticmethod
     def weight_extras(temperature: float | Tensor, weights: Tensor) -> dict[str, Tensor]:

@@ -182,10 +182,11 @@ class SteinMPCPlanner(Planner):
                 phi = svgd_direction(particles.reshape(N, -1), score.reshape(N, -1), bandwidth).view(N, H, nu)
                 particles = clamp_or_keep(optimizer.step(particles, phi), particles, self.action_low, self.action_high)
             if self.config.grad_mode == "autograd":  # rank (and report) the particles actually returned
-                final_costs = finite_costs(rollout_costs(self.cost, rollout_states(self.dynamics, x0, particles),
-                                                         particles, x0))  # particles are within the bounds
-                log_likelihood = (final_costs - final_costs.min()).div_(-self.step_temperature(final_costs))
-                record = (particles, torch.zeros_like(particles), final_costs, None)
+                raw = rollout_costs(self.cost, rollout_states(self.dynamics, x0, particles), particles, x0)
+                final_costs = finite_costs(raw)  # particles are within the bounds
+                temperature = self.gradient_temperature(raw)  # λ from the finite costs only
+                log_likelihood = (final_costs - final_costs.min()).div_(-temperature)
+                record = (particles, torch.zeros_like(particles), final_costs, None, temperature)
             log_weights = log_likelihood + self._log_prior(particles, centres)
             particle_weights = torch.softmax(torch.nan_to_num(log_weights, nan=-math.inf), dim=0)
             if not torch.isfinite(particle_weights).all():  # every weight -inf: uniform
@@ -194,11 +195,12 @@ class SteinMPCPlanner(Planner):
             plan = particles[best]
             action = plan[0].clone()
             shifted = clamp_actions(shift_plan(particles), self.action_low, self.action_high)  # every particle
-        samples, noise, costs, sample_weights = record
+        samples, noise, costs, sample_weights, temperature = record
         weights = particle_weights if sample_weights is None else (sample_weights * particle_weights[:, None])
         diagnostics = PlanDiagnostics(
             samples=samples, noise=noise, costs=costs, weights=weights.reshape(-1), plan=plan,
-            extras={"particles": particles, "particle_weights": particle_weights},
+            extras={"particles": particles, "particle_weights": particle_weights,
+                    **self.weight_extras(temperature, weights.reshape(-1))},
         )
         return action, self._new_state(shifted, generator, plan_state.step + 1, diagnostics)
 
@@ -217,18 +219,18 @@ class SteinMPCPlanner(Planner):
         scaled = (costs - costs.min()).div_(-temperature)
         score = torch.einsum("nm,nmhu->nhu", weights, noise) / self.sigma**2
         log_likelihood = torch.logsumexp(scaled, dim=1) - math.log(M)
-        record = (flat, noise.reshape(N * M, H, nu), costs.reshape(-1), weights)
+        record = (flat, noise.reshape(N * M, H, nu), costs.reshape(-1), weights, temperature)
         return score, log_likelihood, record
 
     def _autograd_score(self, x0: Tensor, particles: Tensor, generator: torch.Generator):
         """``-∇_θ C(θ_i)/λ`` by autograd through the whole horizon, with a straight-through clamp."""
         costs, grad = sequence_cost_gradient(self.gradient_model, self.cost, x0, particles, self.action_low,
                                              self.action_high)
+        temperature = self.gradient_temperature(costs)  # fixed, or the finite costs' own scale
         costs = finite_costs(costs)
-        score = add_gradient_noise(grad, self.config.gradient_noise_std, generator).div_(
-            -self.gradient_temperature(costs))
-        log_likelihood = (costs - costs.min()).div_(-self.step_temperature(costs))  # ranks the N particles
-        return score, log_likelihood, (particles, torch.zeros_like(particles), costs, None)
+        score = add_gradient_noise(grad, self.config.gradient_noise_std, generator).div_(-temperature)
+        log_likelihood = (costs - costs.min()).div_(-temperature)  # ranks the N particles
+        return score, log_likelihood, (particles, torch.zeros_like(particles), costs, None, temperature)
 
     def _prior_terms(self, particles: Tensor, centres: Tensor) -> tuple[Tensor, Tensor]:
         # squared distances [N, N] between particles i and mixture centres k, over whole sequences

@@ -32,6 +32,7 @@ __all__ = [
     "DEFAULT_TARGET_ESS",
     "MAX_ITERATIONS",
     "SEED_RANGE",
+    "UNBOUNDED",
     "BaselineConfig",
     "Cost",
     "Dynamics",
@@ -73,8 +74,13 @@ measurement on stock MuJoCo envs with costs nobody tuned (``results/out_of_the_b
 DEFAULT_TARGET_ESS: float = 0.02
 """The target effective sample size of the adaptive temperature (a config with ``temperature=None`` and
 ``target_ess=None``), as a fraction of the weighted samples: λ is chosen each step so that the weights'
-ESS ``(Σ w)² / Σ w²`` is 0.02 K (about 5 of K = 256; never below 1, the ESS of one sample). Chosen by
-measurement (``results/out_of_the_box/README.md``)."""
+ESS ``(Σ w)² / Σ w²`` is 0.02 K (about 5 of K = 256), and never fewer than
+:data:`~soppi_gym.core.weighting.MIN_TARGET_ESS` = 5 samples (or K), so a small K is not a greedy search.
+Chosen by measurement (``results/out_of_the_box/README.md``)."""
+
+UNBOUNDED: float = 1e30
+"""An action bound at or beyond ±1e30 (e.g. ``Box(-np.finfo(np.float32).max, ...)``) gives no scale for σ: it
+counts as unbounded for ``noise_sigma=None``."""
 
 
 @runtime_checkable
@@ -159,7 +165,8 @@ class PlannerConfig:
     values (:mod:`soppi_gym.envs.defaults`; the cart-pole's λ = 10) are fixed."""
     target_ess: float | None = None
     """With ``temperature=None``: the target effective sample size ``(Σ w)² / Σ w²`` of the adaptive
-    temperature as a fraction in (0, 1] of the samples weighted. None: :data:`DEFAULT_TARGET_ESS` (0.02).
+    temperature as a fraction in (0, 1] of the samples weighted (never fewer than 5 samples, or K). None:
+    :data:`DEFAULT_TARGET_ESS` (0.02).
     Setting it together with a fixed ``temperature`` is an error. Either way each step's λ and ESS are in
     the diagnostics' extras ``"temperature"`` and ``"ess"``."""
     action_low: float | tuple[float, ...] | None = None
@@ -245,7 +252,7 @@ class PlannerConfig:
             return sigma
         low = as_float_tuple("action_low", self.action_low)
         high = as_float_tuple("action_high", self.action_high)
-        if low is None or high is None or not all(math.isfinite(b) for b in (*low, *high)):
+        if low is None or high is None or not all(abs(b) < UNBOUNDED for b in (*low, *high)):
             raise ValueError(
                 "noise_sigma=None takes σ from the action bounds, but the actions are unbounded "
                 f"(action_low={self.action_low!r}, action_high={self.action_high!r}): pass noise_sigma= "

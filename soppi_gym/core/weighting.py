@@ -10,8 +10,10 @@ from soppi_gym.core.sampling import clamp_or_keep, shift_plan
 from soppi_gym.core.types import UpdateRule
 
 __all__ = [
+    "MIN_TARGET_ESS",
     "TEMPERATURE_RANGE",
     "adaptive_temperature",
+    "cost_spread",
     "effective_sample_size",
     "finite_costs",
     "mppi_update",
@@ -20,7 +22,15 @@ __all__ = [
 ]
 
 TEMPERATURE_RANGE: tuple[float, float] = (1e-6, 1e6)
-"""The range :func:`adaptive_temperature` searches (and so clamps λ to) by default."""
+"""The range :func:`adaptive_temperature` searches, relative to the costs' spread (λ / spread; the spread is
+the mean of ``S − min S`` over the finite costs): λ is clamped to it."""
+
+MIN_TARGET_ESS: float = 5.0
+"""The fewest effective samples the adaptive temperature aims at (or K, when K is smaller): a target fraction
+of a small K (0.02 × 16 = 0.3 samples) would otherwise ask for the best sample alone, a greedy search."""
+
+_GRID_POINTS = 16
+_GRID_ROUNDS = 4
 
 
 def finite_costs(costs: Tensor) -> Tensor:
@@ -56,28 +66,54 @@ def effective_sample_size(weights: Tensor) -> Tensor:
     return weights.sum() ** 2 / (weights * weights).sum()
 
 
+def cost_spread(costs: Tensor) -> Tensor:
+    """The costs' own scale, a 0-d tensor > 0: the mean of ``S − min S`` over the finite costs; where that is 0
+    (one cost, or all equal) the mean ``|S|`` of the finite costs; 1 when none is finite; at least 1e-30.
+    Free of a constant offset (for two or more distinct costs) and of NaN."""
+    flat = costs.detach().reshape(-1)
+    finite = torch.isfinite(flat)
+    count = finite.sum().clamp_min(1)
+    values = torch.where(finite, flat, torch.zeros_like(flat))
+    low = torch.where(finite, flat, torch.full_like(flat, torch.finfo(flat.dtype).max)).min()
+    spread = torch.where(finite, values - low, torch.zeros_like(flat)).sum() / count
+    magnitude = values.abs().sum() / count
+    scale = torch.where(spread > 0, spread, magnitude)
+    return torch.where(finite.any() & (scale > 0), scale, torch.ones_like(scale)).clamp_min(1e-30)
+
+
+def _ess(shifted: Tensor, log_lambda: Tensor) -> Tensor:
+    # (Σw)²/Σw² of w = exp(-shifted/λ) for each λ of a grid: shifted [K] (>= 0, min 0: no overflow, Σw >= 1),
+    # log_lambda [G] -> [G]; one exp per element
+    weights = torch.exp(shifted[None, :] * torch.exp(-log_lambda)[:, None]).reciprocal_()
+    return weights.sum(1).square_() / weights.square_().sum(1)
+
+
 def adaptive_temperature(
     costs: Tensor,
     target_ess_fraction: float,
     *,
     temperature_range: tuple[float, float] = TEMPERATURE_RANGE,
-    iterations: int = 32,
+    min_ess: float = MIN_TARGET_ESS,
 ) -> Tensor:
     """The λ whose weights ``softmax(-(S - min S)/λ)`` (:func:`mppi_weights`) have the effective sample
-    size ``target_ess_fraction · K``, found by bisection in ``log λ``.
+    size ``target_ess_fraction · K``, at least ``min(min_ess, K)`` (:data:`MIN_TARGET_ESS`).
 
-    The ESS grows monotonically with λ (from 1 as λ → 0 to K as λ → ∞), so ``iterations`` halvings of the
-    log-range (fixed, no host synchronisation) bracket it; the upper end is returned, whose ESS is at least
-    the target unless the range clamps it. Non-finite costs count as :func:`mppi_weights` counts them
-    (NaN and +inf as the largest finite cost). When no λ in the range reaches the target (all-equal costs,
-    K = 1, or every finite sample tied), λ is clamped to ``temperature_range``: the result is always a
-    finite positive λ, and the weights it gives are finite.
+    The ESS grows monotonically with λ (from 1 as λ → 0 to K as λ → ∞). λ is searched relative to the
+    costs' spread (:func:`cost_spread`, so the result scales with the costs and any cost units work) over
+    ``temperature_range`` in log λ: a grid of 16 values in one batched [16, K] operation, refined three times
+    around the first that reaches the target (4 rounds, ~30 small tensor operations, no host synchronisation;
+    λ within ~6e-4 of the exact one in log). The smallest λ of the last grid that reaches the target is returned, so
+    the ESS is at least the target unless the range clamps it. Non-finite costs count as
+    :func:`mppi_weights` counts them (NaN and +inf as the largest finite cost). When any λ reaches the target
+    (all-equal costs, K = 1), λ is the range's lower end: the result is always a finite positive λ, and the
+    weights it gives are finite.
 
     Args:
         costs: S, shape [K].
         target_ess_fraction: the target ESS as a fraction of K, in (0, 1].
-        temperature_range: ``(λ_min, λ_max)``, ``0 < λ_min <= λ_max`` (default :data:`TEMPERATURE_RANGE`).
-        iterations: bisection steps (32: the log-range's bracket is ~1e-8 wide).
+        temperature_range: ``(lo, hi)``, ``0 < lo <= hi``: λ / spread is searched in it (default
+            :data:`TEMPERATURE_RANGE`).
+        min_ess: the fewest effective samples aimed at (capped at K; default :data:`MIN_TARGET_ESS`).
 
     Returns:
         λ, a 0-d tensor of ``costs``' dtype and device.
@@ -87,19 +123,26 @@ def adaptive_temperature(
     low, high = temperature_range
     if not 0 < low <= high:
         raise ValueError(f"temperature_range must be (lo, hi) with 0 < lo <= hi, got {temperature_range!r}")
-    safe = finite_costs(costs)
-    shifted = safe - safe.min()  # >= 0; +inf for samples infinitely worse than the best (weight 0 at any λ)
-    log_target = torch.log(torch.tensor(target_ess_fraction * costs.numel(), dtype=costs.dtype, device=costs.device))
-    log_low = torch.tensor(low, dtype=costs.dtype, device=costs.device).log()
-    log_high = torch.tensor(high, dtype=costs.dtype, device=costs.device).log()
-    for _ in range(iterations):
-        log_mid = 0.5 * (log_low + log_high)
-        scaled = shifted * torch.exp(-log_mid)  # (S - min S) / λ
-        log_ess = 2 * torch.logsumexp(-scaled, 0) - torch.logsumexp(-2 * scaled, 0)  # log((Σw)²/Σw²)
-        short = log_ess < log_target  # λ too small: raise the lower end, else lower the upper end
-        log_low = torch.where(short, log_mid, log_low)
-        log_high = torch.where(short, log_high, log_mid)
-    return torch.exp(log_high).clamp(low, high)
+    if not min_ess >= 1:
+        raise ValueError(f"min_ess must be >= 1 (the ESS of one sample), got {min_ess!r}")
+    k = costs.numel()
+    like = {"dtype": costs.dtype, "device": costs.device}
+    safe = finite_costs(costs.reshape(-1))
+    spread = cost_spread(costs)
+    shifted = (safe - safe.min()) / spread  # >= 0, O(1); +inf for samples infinitely worse (weight 0 at any λ)
+    target = min(max(target_ess_fraction * k, min(min_ess, k)), k)
+    goal = torch.tensor(target * (1 - 1e-6), **like)  # the ESS of uniform weights is K up to rounding
+    lower = torch.tensor(low, **like).log()
+    upper = torch.tensor(high, **like).log()
+    for _ in range(_GRID_ROUNDS):
+        grid = lower + (upper - lower) * torch.linspace(0, 1, _GRID_POINTS, **like)
+        reached = _ess(shifted, grid) >= goal
+        first = torch.where(reached.any(), reached.to(torch.int8).argmax(), torch.tensor(_GRID_POINTS - 1,
+                                                                                         device=costs.device))
+        upper = grid[first]
+        lower = grid[(first - 1).clamp_min(0)]
+    big = torch.finfo(costs.dtype).max
+    return (spread * torch.exp(upper)).clamp(min=torch.finfo(costs.dtype).tiny, max=big)
 
 
 def weighted_update(

@@ -28,15 +28,29 @@ from omegaconf import OmegaConf
 import soppi_gym  # registers the envs
 from soppi_gym.agents import AGENTS
 from soppi_gym.agents.sb3 import SB3Agent
+from soppi_gym.core import PlannerConfig
 from soppi_gym.experiments.identity import code_version, identity_hash, run_identity, select_run_dir, tag_nonfinite
 from soppi_gym.experiments.metrics import cartpole_metrics
+from soppi_gym.experiments.obstacle_metrics import obstacle_task_metrics
 from soppi_gym.experiments.push_metrics import distance_errors, push_metrics
 from soppi_gym.experiments.results import RESULT_FILE, SCHEMA_VERSION, RecordError, load_result, write_result
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
 from soppi_gym.experiments.walker_metrics import torso_heights, walker_metrics
 
-__all__ = ["DISPLAY_NAMES", "TASK_METRICS", "RunOutcome", "agent_label", "build_agent", "build_cost",
-           "check_untrusted_env_config", "execute_run", "make_env", "run_experiment"]
+__all__ = [
+    "DISPLAY_NAMES",
+    "SCALAR_DIAGNOSTICS",
+    "TASK_METRICS",
+    "RunOutcome",
+    "agent_label",
+    "build_agent",
+    "build_cost",
+    "check_untrusted_env_config",
+    "execute_run",
+    "make_env",
+    "resolved_planner_config",
+    "run_experiment",
+]
 
 log = logging.getLogger(__name__)
 
@@ -53,7 +67,8 @@ def _asset_path(relative: str) -> str:
 
 OmegaConf.register_new_resolver("soppi_asset", _asset_path, replace=True)  # ${soppi_asset:reference/...}
 
-DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "stein_mpc": "Stein MPC", "svg_mppi": "SVG-MPPI", "sb3": "SB3"}
+DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "posterior_soppi": "Posterior SOPPI (ext.)",
+                 "stein_mpc": "Stein MPC", "svg_mppi": "SVG-MPPI", "sb3": "SB3"}
 """How reports name each agent."""
 
 _NOT_HYPERPARAMETERS = ("name", "label")
@@ -101,9 +116,15 @@ TASK_METRICS: dict[str, Callable[..., dict[str, float | None]]] = {
     "pendulum": _pendulum_metrics,
     "walker": _walker_task_metrics,
     "push": _push_task_metrics,
+    "obstacle": obstacle_task_metrics,
 }
 """The env config's ``metrics`` names one of these, ``metrics(episode, env)``; every run also gets
 ``ms_per_step``."""
+
+
+SCALAR_DIAGNOSTICS = ("temperature", "ess", "driving_step", "repulsive_step", "move")
+"""The planners' 0-d diagnostics a record keeps as per-step series (``PlanDiagnostics.extras``): λ and the ESS
+of the weights, SOPPI's SVGD move sizes, the posterior variant's move."""
 
 
 def _planner_fields(name: str) -> list[str]:
@@ -158,14 +179,15 @@ def build_agent(agent_config: Mapping[str, Any], env: Any, cost: Any = None) -> 
 
 
 def _required_positional(function: Any) -> int | None:
-    # how many positional parameters a callable requires (None: it takes *args, or its signature is unknown)
+    # how many positional parameters a callable takes, with or without defaults (None: it takes *args, or its
+    # signature is unknown): a cost function takes (x_next, u), so two or more; a factory takes (env) or ()
     try:
         parameters = inspect.signature(function).parameters.values()
     except (TypeError, ValueError):
         return None
     if any(p.kind is p.VAR_POSITIONAL for p in parameters):
         return None
-    return sum(1 for p in parameters if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty)
+    return sum(1 for p in parameters if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD))
 
 
 def _is_cost_object(value: Any) -> bool:
@@ -195,7 +217,7 @@ def build_cost(spec: Any, env: Any) -> Any:
     ``spec`` is a string ``"package.module:attribute"`` (imported; the module's folder must be on
     ``sys.path``) or a Hydra ``_target_`` node (instantiated, e.g. ``{_target_: mycosts.ReacherCost,
     weight: 0.1}``). What it names or builds is used as follows: a :class:`~soppi_gym.core.types.Cost`
-    object (``running``/``terminal``) as it is; a class, or a function of one required positional argument
+    object (``running``/``terminal``) as it is; a class, or a function of one positional parameter
     (``factory(env)``) or of none (``factory()``), is a factory, called to make the cost; any other callable
     is the batched cost function ``cost(x_next [N, nx], u [N, nu]) -> [N]`` itself (the agents wrap it with
     :func:`soppi_gym.costs.as_cost`). A spec runs code when it is built: records from elsewhere refuse it
@@ -346,6 +368,24 @@ def _check_run_config(config: Mapping[str, Any]) -> str:
     return metric_name
 
 
+def resolved_planner_config(agent: Any) -> dict[str, Any] | None:
+    """Every hyperparameter of a planner agent as its planner uses it, the library's defaults filled in: the
+    config's fields, with ``noise_sigma`` the σ per action dim when the config left it to the action box and
+    ``target_ess`` the ESS fraction the adaptive λ aims at when ``temperature`` is None; so a changed library
+    default (:data:`~soppi_gym.core.types.DEFAULT_SIGMA_FRACTION`, ``DEFAULT_TARGET_ESS``) is another run. None
+    for agents without a planner config (SB3)."""
+    config = getattr(agent, "config", None)
+    if not dataclasses.is_dataclass(config):
+        return None
+    values = dataclasses.asdict(config)
+    if isinstance(config, PlannerConfig):
+        if config.noise_sigma is None:
+            values["noise_sigma"] = [float(s) for s in agent.planner.sigma.tolist()]
+        if config.temperature is None:
+            values["target_ess"] = config.ess_fraction
+    return values
+
+
 def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
     """Run one experiment, or skip it when its record exists: the Hydra app's job.
 
@@ -366,8 +406,7 @@ def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
     env = make_env(env_config)
     try:
         agent = build_agent(agent_config, env, cost=build_cost(env_config.get("cost"), env))
-        planner_config = (dataclasses.asdict(agent.config) if dataclasses.is_dataclass(getattr(agent, "config", None))
-                          else None)  # every hyperparameter as the planner uses it (the config's nulls resolved)
+        planner_config = resolved_planner_config(agent)
         identity = run_identity(config)
         run_dir = select_run_dir(output_dir, identity, planner_config, check_planner=True)
         if run_dir != output_dir:
@@ -439,8 +478,9 @@ def _run(config: dict[str, Any], env: gym.Env, agent: Any, seed: int, metric_nam
             "action": episode.actions,
             "cost": -episode.rewards,  # the envs' reward is minus the task cost
             "planner_ms": episode.plan_seconds * 1e3,
-            # the planner's scalar diagnostics per step: λ and ESS of the weights (MPPI family), SOPPI's SVGD moves
-            **{name: values for name, values in episode.extras.items() if len(values) == len(episode.actions)},
+            # the planner's scalar diagnostics per step: λ and ESS of the weights, SOPPI's SVGD move sizes
+            **{name: values for name, values in episode.extras.items()
+               if name in SCALAR_DIAGNOSTICS and len(values) == len(episode.actions)},
             **extra_series,
         },
         "initial_state": episode.states[0],

@@ -70,9 +70,20 @@ def tag_nonfinite(value: Any) -> Any:
     return value
 
 
+def _drop_nulls(value: Any) -> Any:
+    # a null config value means "the default": the same run as the key left out (a key added to a config
+    # group with a null value changes no run's identity; the resolved planner config holds what it resolved to)
+    if isinstance(value, dict):
+        return {k: _drop_nulls(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_drop_nulls(v) for v in value]
+    return value
+
+
 def _canonical(value: Any) -> Any:
-    # plain JSON values with sorted keys: two configs that print the same compare equal
-    return json.loads(json.dumps(to_jsonable(tag_nonfinite(value)), sort_keys=True, allow_nan=False))
+    # plain JSON values with sorted keys, null entries left out: two configs that print the same compare equal
+    plain = json.loads(json.dumps(to_jsonable(tag_nonfinite(value)), sort_keys=True, allow_nan=False))
+    return _drop_nulls(plain)
 
 
 _FILE_KEYS = ("path", "gradient_weights", "reference", "vecnormalize")  # agent keys that may name files

@@ -346,38 +346,43 @@ def _task_name(env_id: Any) -> str:
     return str(env_id).split("/")[-1].rsplit("-v", 1)[0]
 
 
+_TUNING_FIELDS = ("num_samples", "horizon", "noise_sigma", "sigma_fraction", "temperature", "target_ess")
+
+
 def tuning_lines(rows: Sequence[Row]) -> list[str]:
-    """Markdown lines stating the tuning budget behind each row's values: the library's untuned defaults (σ from
-    the action box, adaptive λ), or the task's values in ``soppi_gym/envs/defaults/<task>.py`` with the budget
-    ``python -m soppi_gym.tune … write=true`` recorded there (trials × tuning seeds × steps), or, where no
-    budget is recorded, hand-set values or the sweeps their docstrings name."""
+    """Markdown lines stating where each row's values came from and the tuning budget behind them: for an env
+    without task values, the library's untuned defaults (σ from the action box, λ adaptive or fixed, as
+    resolved); else the task's values in ``soppi_gym/envs/defaults/<task>.py``, with the budget that
+    ``python -m soppi_gym.tune … write=true`` recorded there (today's module: trials × tuning seeds × steps) or,
+    without one, hand-set values or the sweeps their docstrings name; and the values the run itself set."""
     lines = []
     for row in rows:
         planner = row.runs[0].get("planner_config") or {}
         if not planner:
             continue
-        env_id = (row.runs[0].get("config") or {}).get("env", {}).get("id")
-        task = _task_name(env_id)
-        untuned = planner.get("temperature") is None and planner.get("noise_sigma") is None
-        if task not in TASK_MODULES or untuned:
-            lines.append(f"- {row.label}: no tuning (the library's defaults: σ = "
-                         f"{planner.get('sigma_fraction') or 'DEFAULT_SIGMA_FRACTION'} × the action half-range"
-                         if planner.get("noise_sigma") is None else f"- {row.label}: no tuning (σ = "
-                         f"{planner.get('noise_sigma')}")
-            lines[-1] += (", adaptive λ)" if planner.get("temperature") is None else
-                          f", fixed λ = {planner.get('temperature')})")
+        config = row.runs[0].get("config") or {}
+        agent = config.get("agent") or {}
+        task = _task_name((config.get("env") or {}).get("id"))
+        set_here = [f"{k}={agent[k]}" for k in _TUNING_FIELDS if agent.get(k) is not None]
+        own = f"; set by the run: {', '.join(set_here)}" if set_here else ""
+        weighting = (f"λ adaptive (ESS {planner.get('target_ess')} of K)" if planner.get("temperature") is None
+                     else f"fixed λ = {planner.get('temperature')}")
+        if task not in TASK_MODULES or (config.get("env") or {}).get("cost"):
+            lines.append(f"- {row.label}: no tuning, the library's defaults for an untuned env (σ = "
+                         f"{planner.get('noise_sigma')}, {weighting}){own}")
             continue
         budgets = task_tuning(task)
-        name = row.agent
-        entry = budgets.get(f"{name}_autograd") if planner.get("grad_mode") == "autograd" else budgets.get(name)
+        key = row.agent + ("_autograd" if planner.get("grad_mode") == "autograd" else "")
+        if planner.get("gradient_noise_std"):
+            key = f"{key}_noisy" if f"{key}_noisy" in budgets else key
+        entry = budgets.get(key)
         module = f"soppi_gym/envs/defaults/{TASK_MODULES[task].__name__.rsplit('.', 1)[-1]}.py"
         if entry:
-            lines.append(f"- {row.label}: the task's values in `{module}`, tuned by the helper on "
-                         f"{entry.get('trials')} trials × tuning seeds {entry.get('seeds')} × "
-                         f"{entry.get('episode_steps')} steps ({entry.get('direction')} {entry.get('objective')})")
+            source = (f"tuned by the helper on {entry.get('trials')} trials × tuning seeds {entry.get('seeds')} × "
+                      f"{entry.get('episode_steps')} steps ({entry.get('direction')} {entry.get('objective')})")
         else:
-            lines.append(f"- {row.label}: the task's values in `{module}` (no helper budget recorded: hand-set, or "
-                         "the sweep each value's docstring names)")
+            source = "no helper budget recorded: hand-set, or the sweep each value's docstring names"
+        lines.append(f"- {row.label}: the task's values in `{module}` ({source}; {weighting}){own}")
     return lines
 
 
