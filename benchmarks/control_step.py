@@ -1,11 +1,13 @@
 """Median milliseconds per control step: our MPPI and SOPPI (M=1, M=5; M=1 with the binned kernel) against
-pytorch_mppi.
+pytorch_mppi, and Posterior SOPPI (an extension; M=1, exact or binned kernel) against MPPI.
 
 All planners get the same cart-pole dynamics (Florian, with friction), the same swing-up cost, K, H=80,
 σ=3 N, λ=10, ±10 N bounds, float32 and one CPU thread. They are timed in one process, after warm-up,
 **interleaved** (one control step of each planner per round), so that the machine's drifting load hits
 every planner alike and the ratios are fair. SOPPI's time is split into rollout, gradient, kernel
-(median bandwidth + SVGD direction) and weighting. Peak memory is measured per case in a subprocess
+(median bandwidth + SVGD direction) and weighting; Posterior SOPPI's into gradient (the forward + adjoint pass),
+kernel (batched median + SVGD directions), weighting and rollout (the rest: the final rollout, noise,
+score). Peak memory is measured per case in a subprocess
 of its own (peak RSS is a per-process high-water mark).
 
     python benchmarks/control_step.py --quick      # K in {500, 1000}
@@ -13,6 +15,7 @@ of its own (peak RSS is a per-process high-water mark).
     python benchmarks/control_step.py --planners mppi soppi_m1_binned --sizes 1000 4000 16384   # K^a fits
     python benchmarks/control_step.py --planners mppi soppi_m1_binned --sizes 1000 --horizons 20 40 80 160
     python benchmarks/control_step.py --planners mppi soppi_m1_binned soppi_m1_binned_compiled --sizes 500 1000
+    python benchmarks/control_step.py --planners mppi posterior_soppi posterior_soppi_binned --sizes 1000 --no-memory
 
 Prints a table, one JSON line per case and the issue's target ratios.
 """
@@ -31,19 +34,22 @@ from collections.abc import Callable
 PLANNERS = ("mppi", "mppi_compiled", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_full_median",
             "soppi_m1_binned", "soppi_m1_compiled", "soppi_m1_binned_compiled",
             "stein_mpc_score", "stein_mpc_autograd", "svg_mppi_score", "svg_mppi_autograd",
-            "pytorch_mppi")
+            "posterior_soppi", "posterior_soppi_binned", "pytorch_mppi")
 DEFAULT_PLANNERS = ("mppi", "mppi_step_loop", "soppi_m1", "soppi_m5", "soppi_m1_binned", "stein_mpc_score",
-                    "svg_mppi_score", "pytorch_mppi")
+                    "svg_mppi_score", "posterior_soppi", "pytorch_mppi")
 X0 = (0.1, 0.5, 2.0, 1.0)  # mid-swing: pole 115° from upright, moving
 
 
 def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable[[], None]:
-    """A closure that runs one control step of planner ``name``; SOPPI adds its phase times to ``phases``."""
+    """A closure that runs one control step of planner ``name``; SOPPI and Posterior SOPPI add their phase
+    times to ``phases``."""
     import torch
 
     from soppi_gym.core import (
         MPPIConfig,
         MPPIPlanner,
+        PosteriorSOPPIConfig,
+        PosteriorSOPPIPlanner,
         SOPPIConfig,
         SOPPIPlanner,
         SteinMPCConfig,
@@ -69,7 +75,35 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
                           terminal_state_cost=lambda states, actions: cost.terminal(states[:, :, -1, :]))
         return lambda: controller.command(x0)
 
-    if name.startswith("stein_mpc"):  # defaults: N=4 particles sharing K; L=1 (score) or 100 (autograd)
+    def timed(fn, key):
+        def wrapper(*args):
+            tic = time.perf_counter()
+            out = fn(*args)
+            phases[key] += time.perf_counter() - tic
+            return out
+        return wrapper
+
+    if name.startswith("posterior_soppi"):  # the extension: M=1, ε = 0.3, the exact or the binned kernel
+        import soppi_gym.core.posterior_soppi as posterior_module
+
+        kernel = "binned" if name.endswith("binned") else "exact"
+        planner = PosteriorSOPPIPlanner(PosteriorSOPPIConfig(**common, kernel=kernel), dynamics, cost)
+        planner.cost_gradient = timed(planner.cost_gradient, "gradient")
+        original_iteration = planner.svgd_iteration
+        kernel_functions = ("batched_median_bandwidth", "batched_svgd_directions", "batched_binned_svgd_directions")
+
+        def svgd_iteration(*args):  # the kernel phase: this iteration's batched median and directions
+            originals = {f: getattr(posterior_module, f) for f in kernel_functions}
+            for f, fn in originals.items():
+                setattr(posterior_module, f, timed(fn, "kernel"))
+            try:
+                return original_iteration(*args)
+            finally:
+                for f, fn in originals.items():
+                    setattr(posterior_module, f, fn)
+
+        planner.svgd_iteration = svgd_iteration
+    elif name.startswith("stein_mpc"):  # defaults: N=4 particles sharing K; L=1 (score) or 100 (autograd)
         mode = name.removeprefix("stein_mpc_")
         planner = SteinMPCPlanner(SteinMPCConfig(**common, grad_mode=mode), dynamics, cost)
     elif name.startswith("svg_mppi"):  # defaults: 100 guide samples x L=10 (score) or L=100 (autograd)
@@ -83,14 +117,6 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
         compiled = name.endswith("compiled")  # *_compiled: the SVGD step torch.compile'd (no phase split)
         planner = SOPPIPlanner(SOPPIConfig(**common, svgd_steps=M, median_subsample=subsample, kernel=kernel,
                                            compile=compiled), dynamics, cost)
-
-        def timed(fn, key):
-            def wrapper(*args):
-                tic = time.perf_counter()
-                out = fn(*args)
-                phases[key] += time.perf_counter() - tic
-                return out
-            return wrapper
 
         if compiled:
             state = planner.initial_state()
@@ -134,7 +160,7 @@ def build(name: str, K: int, horizon: int, phases: dict[str, float]) -> Callable
         nonlocal state
         _, state = planner.plan(x0, state)
 
-    if name.startswith("soppi"):
+    if name.startswith(("soppi", "posterior_soppi")):
         from soppi_gym.core.rollout import rollout_costs
         from soppi_gym.core.weighting import mppi_weights, weighted_update
 
@@ -283,6 +309,10 @@ def main() -> None:
                     print(f"ratio {soppi} / {mppi} at K={K}: {ratio:.1f} (target <= 25 at 1000; issue 8: <= 1.5)")
             if K == 500 and (soppi, K) in by:
                 print(f"{soppi} at K=500: {by[soppi, K]:.1f} ms per step (issue 8: <= 20 ms, real time at dt = 0.02 s)")
+        for posterior in ("posterior_soppi", "posterior_soppi_binned"):
+            if ("mppi", K) in by and (posterior, K) in by:
+                ratio = by[posterior, K] / by["mppi", K]
+                print(f"ratio {posterior} / mppi at K={K}: {ratio:.1f} (issue 20 target <= 4 at 1000, eager)")
     for line in scaling_fits(records):
         print(line)
     for r in records:

@@ -10,6 +10,7 @@ from soppi_gym.agents import (
     AGENTS,
     MPCAgent,
     MPPIAgent,
+    PosteriorSOPPIAgent,
     SB3Agent,
     SOPPIAgent,
     SteinMPCAgent,
@@ -17,7 +18,7 @@ from soppi_gym.agents import (
     load_agent,
     make_agent,
 )
-from soppi_gym.core import MPPIConfig, SOPPIConfig
+from soppi_gym.core import MPPIConfig, PosteriorSOPPIConfig, SOPPIConfig
 from soppi_gym.envs import CartPoleSwingUpEnv, PlanningTask
 from soppi_gym.envs.wrappers import MujocoSimulator, PlannableEnv, make_plannable
 
@@ -30,6 +31,8 @@ __all__ = [
     "MujocoSimulator",
     "PlannableEnv",
     "PlanningTask",
+    "PosteriorSOPPIAgent",
+    "PosteriorSOPPIConfig",
     "SB3Agent",
     "SOPPIAgent",
     "SOPPIConfig",

@@ -9,6 +9,8 @@ from soppi_gym.agents.saving import SavedAgentError, read_agent_file
 from soppi_gym.core import (
     MPPIConfig,
     MPPIPlanner,
+    PosteriorSOPPIConfig,
+    PosteriorSOPPIPlanner,
     SOPPIConfig,
     SOPPIPlanner,
     SteinMPCConfig,
@@ -17,7 +19,8 @@ from soppi_gym.core import (
     SVGMPPIPlanner,
 )
 
-__all__ = ["AGENTS", "MPPIAgent", "SOPPIAgent", "SVGMPPIAgent", "SteinMPCAgent", "load_agent", "make_agent"]
+__all__ = ["AGENTS", "MPPIAgent", "PosteriorSOPPIAgent", "SOPPIAgent", "SVGMPPIAgent", "SteinMPCAgent", "load_agent",
+           "make_agent"]
 
 
 class MPPIAgent(MPCAgent):
@@ -39,6 +42,20 @@ class SOPPIAgent(MPCAgent):
 
     config_class = SOPPIConfig
     planner_class = SOPPIPlanner
+
+
+class PosteriorSOPPIAgent(MPCAgent):
+    """Posterior SOPPI, **an extension** (not the paper's SOPPI, which stays :class:`SOPPIAgent`), as an
+    SB3-style agent: ``PosteriorSOPPIAgent(env, svgd_steps=1, svgd_step_size=0.3)``.
+
+    MPPI whose K sampled sequences are moved by M SVGD iterations towards the MPPI posterior of each
+    sequence, every timestep at once (:mod:`soppi_gym.core.posterior_soppi`). Keywords are the fields of
+    :class:`~soppi_gym.core.PosteriorSOPPIConfig`; a MuJoCo env takes ``gradient_model="finite_difference"``
+    (the default for a non-differentiable model) or ``"learned"``, as SOPPI.
+    """
+
+    config_class = PosteriorSOPPIConfig
+    planner_class = PosteriorSOPPIPlanner
 
 
 class SteinMPCAgent(MPCAgent):
@@ -64,6 +81,7 @@ class SVGMPPIAgent(MPCAgent):
 AGENTS: dict[str, type[MPCAgent]] = {
     "mppi": MPPIAgent,
     "soppi": SOPPIAgent,
+    "posterior_soppi": PosteriorSOPPIAgent,
     "stein_mpc": SteinMPCAgent,
     "svg_mppi": SVGMPPIAgent,
 }
