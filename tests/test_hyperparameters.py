@@ -29,6 +29,7 @@ ENV_CHOICES = sorted(p.stem for p in (CONFIGS / "env").glob("*.yaml"))
 
 VARIANTS = {
     "mppi": ("mppi", {}),
+    "posterior_soppi": ("posterior_soppi", {}),
     "soppi": ("soppi", {}),
     "soppi_noisy": ("soppi", {"gradient_noise_std": 1.0}),
     "stein_mpc": ("stein_mpc", {}),

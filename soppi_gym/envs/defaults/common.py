@@ -7,13 +7,13 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-from soppi_gym.core import MPPIConfig, SOPPIConfig, SteinMPCConfig, SVGMPPIConfig
+from soppi_gym.core import MPPIConfig, PosteriorSOPPIConfig, SOPPIConfig, SteinMPCConfig, SVGMPPIConfig
 
 __all__ = ["EXCLUSIVE_FIELDS", "PLANNER_NAMES", "only_fields", "overlay", "planner_name", "resolved", "task_values",
            "tuned_keys"]
 
-PLANNER_NAMES: dict[type, str] = {MPPIConfig: "mppi", SOPPIConfig: "soppi", SteinMPCConfig: "stein_mpc",
-                                  SVGMPPIConfig: "svg_mppi"}
+PLANNER_NAMES: dict[type, str] = {MPPIConfig: "mppi", SOPPIConfig: "soppi", PosteriorSOPPIConfig: "posterior_soppi",
+                                  SteinMPCConfig: "stein_mpc", SVGMPPIConfig: "svg_mppi"}
 """Each planner config class and its planner's name (the agent's ``AGENTS`` name), the keys of ``TUNED``."""
 
 EXCLUSIVE_FIELDS: tuple[tuple[str, str], ...] = (("noise_sigma", "sigma_fraction"), ("temperature", "target_ess"))
