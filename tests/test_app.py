@@ -75,7 +75,7 @@ def test_unknown_names_and_keys_give_clear_errors():
     with pytest.raises(Exception, match=r"Could not override 'agent\.nope'"):
         _compose(["agent.nope=1"])
     env = gym.make("soppi_gym/CartPoleSwingUp-v0")
-    with pytest.raises(ValueError, match=r"unknown agent 'nope'; expected one of \['mppi', 'sb3'"):
+    with pytest.raises(ValueError, match=r"unknown agent 'nope'; expected one of \['mppi', 'posterior_soppi', 'sb3'"):
         build_agent({"name": "nope"}, env)
     with pytest.raises(ValueError, match=r"unknown hyperparameter\(s\) \['svgd_steps'\] for agent mppi"):
         build_agent({"name": "mppi", "svgd_steps": 3}, env)
@@ -132,7 +132,7 @@ def test_cli_single_run_lands_in_the_rl_zoo_layout_and_console_script(tmp_path):
     script = Path(sys.executable).with_name("soppi-gym")
     if script.exists():
         help_text = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=120)
-        assert help_text.returncode == 0 and "agent: mppi, sb3, soppi" in help_text.stdout
+        assert help_text.returncode == 0 and "agent: mppi, posterior_soppi, sb3, soppi" in help_text.stdout
 
 
 def test_optuna_sweeper_tunes_on_the_objective(tmp_path):

@@ -103,7 +103,7 @@ def test_kernel_term_pushes_two_particles_apart_without_driving_term():
 
     def no_driving(x0, particles, generator):
         zeros = torch.zeros(2, dtype=particles.dtype)
-        return torch.zeros_like(particles), zeros, (particles, particles, zeros, torch.ones(2, 1))
+        return torch.zeros_like(particles), zeros, (particles, particles, zeros, torch.ones(2, 1), 10.0)
 
     planner._sampled_score = no_driving
     _, new_state = planner.plan(torch.zeros(4), state)
