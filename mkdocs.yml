@@ -78,6 +78,7 @@ nav:
       - Cart-pole swing-up: tasks/cartpole.md
       - Walker2d: tasks/walker.md
       - Pushing: tasks/pushing.md
+      - Point mass and obstacle: tasks/point_mass_obstacle.md
   - Experiments app: experiments.md
   - Tuning: tuning.md
   - Speed: speed.md

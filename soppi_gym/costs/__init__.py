@@ -14,6 +14,7 @@ from soppi_gym.costs.mujoco import (
     inverted_pendulum_balance,
     walker2d_forward,
 )
+from soppi_gym.costs.obstacles import ObstacleCost, ObstacleCourse
 from soppi_gym.costs.quadratic import QuadraticCost, wrap_angle
 from soppi_gym.costs.walker import WalkerCost
 
@@ -21,6 +22,8 @@ __all__ = [
     "CallableCost",
     "InvertedPendulumCost",
     "LocomotionCost",
+    "ObstacleCost",
+    "ObstacleCourse",
     "QuadraticCost",
     "WalkerCost",
     "as_cost",

@@ -10,12 +10,14 @@ from gymnasium.envs.registration import register, registry
 from soppi_gym.core.task import PlanningTask, PlanningTaskProvider, get_planning_task, register_task_provider
 from soppi_gym.envs.cartpole_swingup import CartPoleSwingUpEnv, cartpole_swingup_cost
 from soppi_gym.envs.mujoco_tasks import mujoco_planning_task
+from soppi_gym.envs.point_mass_obstacle import PointMassObstacleEnv
 from soppi_gym.envs.wrappers import is_mujoco_env, mujoco_dynamics
 
 __all__ = [
     "CartPoleSwingUpEnv",
     "PlanningTask",
     "PlanningTaskProvider",
+    "PointMassObstacleEnv",
     "cartpole_swingup_cost",
     "get_planning_task",
     "mujoco_dynamics",
@@ -44,3 +46,18 @@ if "soppi_gym/PandaPush-v0" not in registry:
         entry_point="soppi_gym.envs.panda_push:PandaPushEnv",
         max_episode_steps=20,
     )  # 20 pushes: the sampling planners need ~10 to reach the target, then settle
+
+if "soppi_gym/PointMassObstacle-v0" not in registry:
+    register(
+        id="soppi_gym/PointMassObstacle-v0",
+        entry_point="soppi_gym.envs.point_mass_obstacle:PointMassObstacleEnv",
+        max_episode_steps=80,
+    )  # 8 s at dt 0.1 s: about twice the time the point mass needs to get round the obstacle
+
+if "soppi_gym/PointMassGap-v0" not in registry:
+    register(
+        id="soppi_gym/PointMassGap-v0",
+        entry_point="soppi_gym.envs.point_mass_obstacle:PointMassObstacleEnv",
+        kwargs={"course": "gap"},
+        max_episode_steps=80,
+    )

@@ -46,17 +46,18 @@ RESULT_FILE = "result.json"
 SCHEMA_VERSION = 1
 """The version of :class:`RunRecord` the app writes (a record without ``schema_version`` is version 1)."""
 
-NEVER_METRICS = frozenset({"ts_x_0.25", "ts_x_0.5", "ts_theta_2", "ts_theta_5", "ts_theta_10", "pushes_to_tolerance"})
+NEVER_METRICS = frozenset({"ts_x_0.25", "ts_x_0.5", "ts_theta_2", "ts_theta_5", "ts_theta_10", "pushes_to_tolerance",
+                           "time_to_goal"})
 """Metrics that may be ``null``: the event never happened in the episode (never settled, never reached the
 tolerance). Any other metric that is null or non-finite makes the record incomplete."""
 
-SIGNED_METRICS = frozenset({"return", "distance", "mean_speed"})
+SIGNED_METRICS = frozenset({"return", "distance", "mean_speed", "min_clearance"})
 """Metrics that may be negative (a return, a walker that went backwards)."""
 
 NONNEGATIVE_METRICS = frozenset({
     "mse_x", "mse_theta", *NEVER_METRICS, "ms_per_step", "length", "rms_angle", "max_angle", "rms_slider",
     "walking_time", "fell", "stairs_climbed", "distance_error_mm", "along_error_mm", "lateral_error_mm",
-    "angle_error_deg", "overshoot_mm", "min_distance_error_mm",
+    "angle_error_deg", "overshoot_mm", "min_distance_error_mm", "success", "collided", "path_length",
 })
 """Metrics that are errors, times or counts: a negative value is a damaged record. Metrics named in neither
 set must still be finite numbers."""

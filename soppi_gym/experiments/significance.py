@@ -10,7 +10,8 @@ import numpy as np
 
 __all__ = ["HIGHER_IS_BETTER", "better", "paired_less", "welch_less"]
 
-HIGHER_IS_BETTER = frozenset({"return", "length", "walking_time", "distance", "mean_speed", "stairs_climbed"})
+HIGHER_IS_BETTER = frozenset({"return", "length", "walking_time", "distance", "mean_speed", "stairs_climbed",
+                              "success"})
 """Metrics where larger is better; every other metric is an error, a time or a cost (lower is better)."""
 
 

@@ -16,7 +16,14 @@ from collections.abc import Callable, Mapping
 from types import ModuleType
 from typing import Any
 
-from soppi_gym.envs.defaults import cartpole_swingup, hopper, inverted_pendulum, panda_push, walker2d
+from soppi_gym.envs.defaults import (
+    cartpole_swingup,
+    hopper,
+    inverted_pendulum,
+    panda_push,
+    point_mass_obstacle,
+    walker2d,
+)
 
 __all__ = ["TASK_DEFAULTS", "TASK_MODULES", "TaskDefaults", "no_defaults", "task_defaults", "task_tuning"]
 
@@ -36,6 +43,8 @@ TASK_DEFAULTS: dict[str, TaskDefaults] = {
     "Walker2d": walker2d.hyperparameters,
     "Walker2dStairs": walker2d.hyperparameters,
     "PandaPush": panda_push.hyperparameters,
+    "PointMassObstacle": point_mass_obstacle.hyperparameters,
+    "PointMassGap": point_mass_obstacle.hyperparameters,
 }
 """The tasks' defaults by registered env name without namespace and version (``"Walker2d"`` for
 ``Walker2d-v5``, ``"PandaPush"`` for ``soppi_gym/PandaPush-v0``)."""
@@ -48,6 +57,8 @@ TASK_MODULES: dict[str, ModuleType] = {
     "Walker2d": walker2d,
     "Walker2dStairs": walker2d,
     "PandaPush": panda_push,
+    "PointMassObstacle": point_mass_obstacle,
+    "PointMassGap": point_mass_obstacle,
 }
 """The module that holds each task's values (the same names as :data:`TASK_DEFAULTS`)."""
 
