@@ -82,7 +82,7 @@ EVALUATION_SEEDS = range(100)
 """Seeds the experiments evaluate on; tuning on them is refused unless ``allow_eval_seeds=true``."""
 
 DEFAULT_OBJECTIVES: dict[str, str] = {"cartpole": "mse_theta", "return": "return", "pendulum": "return",
-                                      "walker": "distance", "push": "distance_error_mm"}
+                                      "walker": "distance", "push": "distance_error_mm", "obstacle": "success"}
 """The objective of each ``env.metrics`` kind when ``objective`` is null (its direction: maximize for the
 metrics in :data:`~soppi_gym.experiments.significance.HIGHER_IS_BETTER`, minimize otherwise)."""
 

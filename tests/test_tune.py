@@ -270,6 +270,17 @@ def test_block_reading_refuses_code_and_round_trips():
         read_block("x = 1\n")
     long = render_block({}, {"mppi": {"command": "python -m soppi_gym.tune " + "agent.x=1 " * 40}})
     assert max(len(line) for line in long.splitlines()) <= 120
+    # escapes lengthen a literal: quotes, backslashes and newlines in a long string still fit and read back
+    tricky = "python -m soppi_gym.tune 'params.agent.x=\"tag(log, interval(0.01, 100))\"' \\ \n" * 6
+    block = render_block({}, {"mppi": {"command": tricky}})
+    assert max(len(line) for line in block.splitlines()) <= 120
+    assert read_block(f"{BEGIN}\n{block}{END}\n")[1]["mppi"]["command"] == tricky
+
+
+def test_the_obstacle_task_is_tuned_for_success():
+    from soppi_gym.tune import DEFAULT_OBJECTIVES
+
+    assert DEFAULT_OBJECTIVES["obstacle"] == "success"
 
 
 def test_tuned_keys_name_the_gradient_variants():

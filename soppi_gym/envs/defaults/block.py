@@ -91,9 +91,15 @@ def _literal(value: Any, indent: int) -> str:
     if len(flat) + indent <= _WIDTH - 1 or not isinstance(value, (dict, list, tuple, str)):
         return flat
     inner = " " * (indent + 4)
-    if isinstance(value, str):  # split into adjacent string literals
-        size = max(20, _WIDTH - indent - 8)
-        parts = [value[i:i + size] for i in range(0, len(value), size)]
+    if isinstance(value, str):  # split into adjacent string literals, each line within the width once escaped
+        room = max(20, _WIDTH - 1 - len(inner))
+        parts, current = [], ""
+        for char in value:
+            if current and len(repr(current + char)) > room:
+                parts.append(current)
+                current = ""
+            current += char
+        parts.append(current)
         return "(\n" + "".join(f"{inner}{part!r}\n" for part in parts) + f"{pad})"
     if isinstance(value, dict):
         items = [f"{inner}{key!r}: {_literal(item, indent + 4)},\n" for key, item in value.items()]
