@@ -190,3 +190,10 @@ def test_the_app_runs_a_short_episode_and_records_the_obstacle_metrics(env_choic
     assert set(METRICS) <= set(metrics)
     assert metrics["time_to_goal"] is None and metrics["success"] == 0.0 and metrics["collided"] == 0.0
     assert metrics["length"] == 5.0 and metrics["path_length"] > 0.5
+
+
+def test_a_larger_clearance_and_more_successes_are_better_in_the_report():
+    from soppi_gym.experiments.significance import HIGHER_IS_BETTER
+
+    assert {"success", "min_clearance"} <= HIGHER_IS_BETTER
+    assert "time_to_goal" not in HIGHER_IS_BETTER and "path_length" not in HIGHER_IS_BETTER

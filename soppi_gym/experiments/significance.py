@@ -11,7 +11,7 @@ import numpy as np
 __all__ = ["HIGHER_IS_BETTER", "better", "paired_less", "welch_less"]
 
 HIGHER_IS_BETTER = frozenset({"return", "length", "walking_time", "distance", "mean_speed", "stairs_climbed",
-                              "success"})
+                              "success", "min_clearance"})
 """Metrics where larger is better; every other metric is an error, a time or a cost (lower is better)."""
 
 
