@@ -296,6 +296,23 @@ def sweep(args: argparse.Namespace) -> dict[str, Any]:
     return choice
 
 
+def check(args: argparse.Namespace) -> None:
+    """Extra (σ fraction, target ESS) candidates on the tuning seeds after the choice (``--candidates 0.3/0.02``),
+    MPPI; reported beside the sweep's, not part of its choice."""
+    import gymnasium as gym
+
+    from examples.own_env_costs import ENV_COSTS
+
+    out = Path(args.out)
+    candidates = [tuple(float(v) for v in c.split("/")) for c in args.candidates]
+    jobs = [(e, f, s, seed) for f, s in candidates for seed in args.tune_seeds for e in args.envs]
+    for e, f, s, seed in progress(jobs, "check"):
+        env = gym.make(ENV_COSTS[e].env_id)
+        run_episode(out, e, "mppi", f"adaptive_f{label(f)}_e{label(s)}", seed, adaptive_kwargs(env, f, s),
+                    args.nthread, {"phase": "check"})
+        env.close()
+
+
 def chosen(args: argparse.Namespace) -> tuple[float, float]:
     """The chosen (σ fraction, target ESS): the command line's, else ``choice.json``'s, else the library's."""
     choice = read_json(Path(args.out) / "choice.json") or {}
@@ -486,8 +503,10 @@ def within(default: float, tuned: float, higher_is_better: bool) -> bool:
     return default >= tuned - margin if higher_is_better else default <= tuned + margin
 
 
-def comparison_rows(runs: list[dict[str, Any]], envs: list[str], tuned_label: str = "tuned") -> list[str]:
-    """The default-vs-tuned table's rows (markdown), against the setting ``tuned_label``."""
+def comparison_rows(runs: list[dict[str, Any]], envs: list[str], tuned_label: str = "tuned",
+                    metric: str | None = None) -> list[str]:
+    """The default-vs-tuned table's rows (markdown), against the setting ``tuned_label``, on the headline
+    metric or on ``metric`` (then higher is better, as for ``return``)."""
     rows = []
     for e in envs:
         for planner in ("mppi", "soppi"):
@@ -495,11 +514,14 @@ def comparison_rows(runs: list[dict[str, Any]], envs: list[str], tuned_label: st
                   for s, t in (("default", "default"), ("tuned", tuned_label))}
             if not by["default"] or not by["tuned"]:
                 continue
-            d = {s: primary(r) for s, r in by["default"].items()}
-            t = {s: primary(r) for s, r in by["tuned"].items()}
+            def value(r: dict[str, Any]) -> float:
+                return primary(r) if metric is None else float(r["metrics"][metric])
+
+            d = {s: value(r) for s, r in by["default"].items()}
+            t = {s: value(r) for s, r in by["tuned"].items()}
             seeds, p = paired(d, t)
             some = next(iter(by["default"].values()))
-            hib = some["higher_is_better"]
+            hib = some["higher_is_better"] if metric is None else True
             dm = float(np.mean([d[s] for s in seeds])) if seeds else float("nan")
             tm = float(np.mean([t[s] for s in seeds])) if seeds else float("nan")
             ratio = dm / tm if seeds and tm != 0 else float("nan")
@@ -509,13 +531,19 @@ def comparison_rows(runs: list[dict[str, Any]], envs: list[str], tuned_label: st
             tuned_cfg = next(iter(by["tuned"].values()))["effective"] if by["tuned"] else None
             cfg = (f"σ={tuned_cfg['sigma'][0]:g}, λ={tuned_cfg['temperature']:g}" if tuned_cfg else "–")
             rows.append(
-                f"| {e} | {planner.upper()} | {some['primary']} ({'↑' if hib else '↓'}) | "
+                f"| {e} | {planner.upper()} | {metric or some['primary']} ({'↑' if hib else '↓'}) | "
                 f"{fmt(d[s] for s in seeds) if seeds else fmt(d.values())} | "
                 f"{fmt(t[s] for s in seeds) if seeds else '–'} | {cfg} | "
                 f"{ratio:.2f} | {'–' if p is None else f'{p:.2g}'} | {len(seeds)} | "
                 f"{'–' if ok is None else ('yes' if ok else '**no**')} | {ms_d} | {ms_t} |"
             )
     return rows
+
+
+def rows_header() -> list[str]:
+    """The header lines of a default-vs-tuned table."""
+    return ["| env | planner | metric | default | tuned | tuned σ, λ | default/tuned | paired t-test p | n |"
+            " within 25 % | default ms/step | tuned ms/step |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
 
 def report(args: argparse.Namespace) -> None:
@@ -543,6 +571,21 @@ def report(args: argparse.Namespace) -> None:
                       "|---|" + "---|" * (len(table) + 1)]
             for c in cands:
                 lines.append(f"| {c} | " + " | ".join(f"{table[e][c]:.4g}" for e in table) + f" | {scores[c]:.2f} |")
+            lines.append("")
+        checks = [r for r in runs if r.get("phase") == "check"]
+        if checks:
+            settings = sorted({r["setting"] for r in checks})
+            lines += ["**Extra candidates checked after the choice** (`check` phase, same seeds; not part of the "
+                      "choice; mean headline metric, with the chosen pair's sweep value for reference):", "",
+                      "| setting | " + " | ".join(STEPS) + " |", "|---|" + "---|" * len(STEPS)]
+            chosen_setting = f"adaptive_f{label(choice['sigma_fraction'])}_e{label(choice['target_ess'])}"
+            for setting in [chosen_setting, *settings]:
+                cells = []
+                for e in STEPS:
+                    vals = [primary(r) for r in runs if r["env"] == e and r["planner"] == "mppi"
+                            and r["setting"] == setting and r["seed"] in choice["seeds"]]
+                    cells.append(f"{np.mean(vals):.4g}" if vals else "–")
+                lines.append(f"| {setting} | " + " | ".join(cells) + " |")
             lines.append("")
         sweep_runs = [r for r in runs if r.get("phase") == "sweep"]
         if sweep_runs:
@@ -573,11 +616,41 @@ def report(args: argparse.Namespace) -> None:
         lines += [f"## Default vs tuned ({title}; evaluation seeds 0 … n−1, paired)", "",
                   "Headline metric per env; the tuned column's σ and λ were tuned with the planner named in "
                   "the records (`tuned.tuned_with`; the grid's: MPPI's for both planners). "
-                  "default/tuned is the ratio of the means; within 25 %: the default's mean is at most 25 % of "
-                  "|tuned| worse than tuned's (or better).", "",
+                  "default/tuned is the ratio of the means (for a negative return, above 1 is worse); within 25 %: "
+                  "the default's mean is at most 25 % of |tuned| worse than tuned's (or better).", "",
                   "| env | planner | metric | default | tuned | tuned σ, λ | default/tuned | paired t-test p | n |"
                   " within 25 % | default ms/step | tuned ms/step |",
                   "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""]
+        others = comparison_rows([r for r in runs if r.get("phase") == "eval"], ["reacher"], tuned_label, "return")
+        if others:
+            lines += ["The same on Reacher's `return` (the env's reward; the tuning helper's objective for every env, "
+                      "where the headline is the final distance):", "", *rows_header(), *others, ""]
+    alt = [r for r in runs if r.get("phase") == "check" and r["seed"] < 100 and r["planner"] == "mppi"]
+    if alt:
+        from examples.own_env_costs import ENV_COSTS
+
+        lines += ["**An alternative default on the evaluation seeds** (MPPI; `check` phase with `--tune-seeds 0 … 9`): "
+                  "the candidate against the chosen defaults and the grid-tuned values, paired by seed.", "",
+                  "| env | candidate | metric | candidate | default | tuned (grid) | candidate/tuned | p vs default |"
+                  " n | within 25 % of tuned |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for e in STEPS:
+            for setting in sorted({r["setting"] for r in alt if r["env"] == e}):
+                c = {r["seed"]: primary(r) for r in alt if r["env"] == e and r["setting"] == setting}
+                d = {r["seed"]: primary(r) for r in runs if r.get("phase") == "eval" and r["env"] == e
+                     and r["planner"] == "mppi" and r["setting"] == "default"}
+                t = {r["seed"]: primary(r) for r in runs if r.get("phase") == "eval" and r["env"] == e
+                     and r["planner"] == "mppi" and r["setting"] == "tuned"}
+                seeds = sorted(set(c) & set(d) & set(t))
+                if not seeds:
+                    continue
+                _, p = paired({s: c[s] for s in seeds}, {s: d[s] for s in seeds})
+                hib = ENV_COSTS[e].higher_is_better
+                cm, tm = float(np.mean([c[s] for s in seeds])), float(np.mean([t[s] for s in seeds]))
+                lines.append(f"| {e} | {setting} | {ENV_COSTS[e].primary} | {fmt(c[s] for s in seeds)} | "
+                             f"{fmt(d[s] for s in seeds)} | {fmt(t[s] for s in seeds)} | {cm / tm:.2f} | "
+                             f"{'–' if p is None else f'{p:.2g}'} | {len(seeds)} | "
+                             f"{'yes' if within(cm, tm, hib) else '**no**'} |")
+        lines.append("")
     evals = [r for r in runs if r.get("phase") == "eval"]
     if evals:
         lines += ["All metrics of the evaluation runs (mean ± std over the seeds; ms/step: MPPI one thread):", "",
@@ -608,7 +681,10 @@ def report(args: argparse.Namespace) -> None:
                   f"{fmt(r['ms_per_step'] for r in cp if r['setting'] == 'adaptive')} | {len(seeds)} |", "",
                   f"Paired t-test (adaptive − fixed, seeds 0 … {len(seeds) - 1}): p = "
                   f"{'–' if p is None else f'{p:.3g}'}; mean difference "
-                  f"{np.mean([a[s] - f[s] for s in seeds]):+.3g}.", ""]
+                  f"{np.mean([a[s] - f[s] for s in seeds]):+.3g}: "
+                  + ("within noise (p ≥ 0.05)." if p is None or p >= 0.05
+                     else "**a significant difference** (p < 0.05)."),
+                  ""]
     if (out / "FOOTER.md").is_file():
         lines.append((out / "FOOTER.md").read_text())
     (out / "README.md").write_text("\n".join(lines))
@@ -618,7 +694,9 @@ def report(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> None:
     """The command line (see the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("phase", choices=["sweep", "grid", "eval", "cartpole", "report"])
+    parser.add_argument("phase", choices=["sweep", "check", "grid", "eval", "cartpole", "report"])
+    parser.add_argument("--candidates", nargs="*", default=[], metavar="FRACTION/ESS",
+                        help="check: extra candidates on the tuning seeds")
     parser.add_argument("--out", default=str(OUT), help="the results folder (runs/ and the JSON summaries)")
     parser.add_argument("--envs", nargs="+", default=list(STEPS), choices=list(STEPS))
     parser.add_argument("--tune-seeds", type=int, nargs="+", default=list(TUNING_SEEDS))
@@ -631,7 +709,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--planners", nargs="+", default=["mppi", "soppi"], choices=["mppi", "soppi"])
     parser.add_argument("--nthread", type=int, default=1, help="MuJoCo rollout threads")
     args = parser.parse_args(argv)
-    {"sweep": sweep, "grid": grid, "eval": evaluate, "cartpole": cartpole, "report": report}[args.phase](args)
+    phases = {"sweep": sweep, "check": check, "grid": grid, "eval": evaluate, "cartpole": cartpole, "report": report}
+    phases[args.phase](args)
 
 
 if __name__ == "__main__":
