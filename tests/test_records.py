@@ -380,3 +380,20 @@ def test_rendering_a_record_from_elsewhere_does_not_run_its_code(tmp_path, capsy
     with pytest.raises(ValueError, match="_target_"):
         render_main([str(tmp_path / "result.json"), "--frames", "1"])
     assert "PWNED" not in capsys.readouterr().out
+
+
+def test_write_atomically_leaves_the_old_file_whole_when_writing_fails(tmp_path):
+    from soppi_gym.core.files import write_atomically
+
+    path = write_atomically(tmp_path / "sub" / "f.txt", lambda handle: handle.write("old"))
+    assert path.read_text() == "old" and path.stat().st_mode & 0o044
+
+    def fail(handle):
+        handle.write("half")
+        raise RuntimeError("killed mid-write")
+
+    with pytest.raises(RuntimeError, match="killed"):
+        write_atomically(path, fail)
+    assert path.read_text() == "old" and sorted(p.name for p in path.parent.iterdir()) == ["f.txt"]
+    write_atomically(path, lambda handle: handle.write(b"\x00new"), binary=True, mode=0o600)
+    assert path.read_bytes() == b"\x00new" and path.stat().st_mode & 0o777 == 0o600

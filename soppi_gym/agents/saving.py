@@ -24,7 +24,6 @@ import json
 import math
 import numbers
 import os
-import secrets
 import zipfile
 from dataclasses import dataclass
 from importlib import metadata
@@ -38,6 +37,7 @@ from torch import Tensor
 
 from soppi_gym.agents.sb3_json import decode_space, encode_space
 from soppi_gym.core import Planner, PlannerConfig, PlanState, check_plan_state
+from soppi_gym.core.files import write_atomically
 from soppi_gym.costs.callable import CallableCost
 
 __all__ = [
@@ -413,21 +413,17 @@ def write_agent_file(path: str | os.PathLike[str], description: dict[str, Any],
     path.parent.mkdir(parents=True, exist_ok=True)
     description = {**description, "soppi_gym_version": _package_version()}
     payload = (json.dumps(description, indent=1, allow_nan=False) + "\n").encode()
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        # 0o666 less the umask, like any file the user writes (mkstemp's 0o600 would hide it from the group)
-        handle = os.fdopen(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), "wb")
-        with handle, zipfile.ZipFile(handle, "w", compression=zipfile.ZIP_STORED) as archive:
+    buffer = io.BytesIO()
+    if tensors is not None:
+        torch.save(tensors, buffer)
+
+    def write(handle: Any) -> None:
+        with zipfile.ZipFile(handle, "w", compression=zipfile.ZIP_STORED) as archive:
             archive.writestr(DESCRIPTION_FILE, payload)
             if tensors is not None:
-                buffer = io.BytesIO()
-                torch.save(tensors, buffer)
                 archive.writestr(PLAN_STATES_FILE, buffer.getvalue())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    return path
+
+    return write_atomically(path, write, binary=True)
 
 
 def _package_version() -> str | None:

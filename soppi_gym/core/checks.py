@@ -20,6 +20,7 @@ __all__ = [
     "check_number",
     "check_optimizer",
     "check_positive_int",
+    "check_svgd_fields",
     "check_update",
     "is_int",
     "is_real",
@@ -135,3 +136,19 @@ def check_device(device: object) -> str:
     elif resolved.type != "cpu":
         raise ValueError(f"device must be {accepted}, got {device!r}")
     return str(resolved) if isinstance(device, torch.device) else device
+
+
+def check_svgd_fields(config: object) -> None:
+    """The SVGD fields SOPPI and Posterior SOPPI share: ``svgd_steps`` (an integer >= 0), ``svgd_step_size``,
+    ``gradient_noise_std`` (>= 0), ``bandwidth`` (None or > 0), ``median_subsample`` (> 0), ``kernel``
+    (``"exact"`` or ``"binned"``) and ``kernel_bins`` (an integer >= 2)."""
+    check_iterations("svgd_steps", config.svgd_steps, 0)
+    check_number("svgd_step_size", config.svgd_step_size, positive=False)
+    if config.bandwidth is not None:
+        check_number("bandwidth", config.bandwidth, positive=True)
+    check_positive_int("median_subsample", config.median_subsample)
+    check_number("gradient_noise_std", config.gradient_noise_std, positive=False)
+    if config.kernel not in ("exact", "binned"):
+        raise ValueError(f"kernel must be 'exact' or 'binned', got {config.kernel!r}")
+    if not is_int(config.kernel_bins) or config.kernel_bins < 2:
+        raise ValueError(f"kernel_bins must be an integer >= 2, got {config.kernel_bins!r}")

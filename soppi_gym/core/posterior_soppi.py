@@ -41,7 +41,7 @@ import numpy as np  # the CPU's row-wise selection (np.partition), as kernels.lo
 import torch
 from torch import Tensor
 
-from soppi_gym.core.checks import check_iterations, check_number, check_positive_int, is_int
+from soppi_gym.core.checks import check_positive_int, check_svgd_fields, is_int
 from soppi_gym.core.gradients import gradient_noise, sequence_cost_gradient
 from soppi_gym.core.mppi import MPPIConfig, MPPIPlanner
 from soppi_gym.core.planner import check_plan_state
@@ -107,16 +107,7 @@ class PosteriorSOPPIConfig(MPPIConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_iterations("svgd_steps", self.svgd_steps, 0)
-        check_number("svgd_step_size", self.svgd_step_size, positive=False)
-        if self.bandwidth is not None:
-            check_number("bandwidth", self.bandwidth, positive=True)
-        check_positive_int("median_subsample", self.median_subsample)
-        check_number("gradient_noise_std", self.gradient_noise_std, positive=False)
-        if self.kernel not in ("exact", "binned"):
-            raise ValueError(f"kernel must be 'exact' or 'binned', got {self.kernel!r}")
-        if not is_int(self.kernel_bins) or self.kernel_bins < 2:
-            raise ValueError(f"kernel_bins must be an integer >= 2, got {self.kernel_bins!r}")
+        check_svgd_fields(self)
         check_positive_int("kernel_elements", self.kernel_elements)
 
 

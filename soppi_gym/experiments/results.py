@@ -18,11 +18,11 @@ import dataclasses
 import json
 import math
 import numbers
-import os
-import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
+
+from soppi_gym.core.files import write_atomically
 
 __all__ = [
     "NEVER_METRICS",
@@ -281,29 +281,11 @@ def to_jsonable(value: Any) -> Any:
     return value
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def write_json_atomic(path: str | Path, record: Any) -> Path:
-    """Write ``record`` as JSON to ``path`` through a temporary file in the same folder and a rename,
-    so a reader (or a killed sweep) never sees a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would hide the record from others sharing the folder
-        with os.fdopen(fd, "w") as handle:
-            json.dump(to_jsonable(record), handle, allow_nan=False)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Write ``record`` as JSON to ``path`` through a temporary file in the same folder and a rename
+    (:func:`~soppi_gym.core.files.write_atomically`), so a reader (or a killed sweep) never sees a half-written
+    file; readable as the umask allows."""
+    return write_atomically(path, lambda handle: json.dump(to_jsonable(record), handle, allow_nan=False))
 
 
 def write_result(path: str | Path, record: Mapping[str, Any]) -> Path:

@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import ast
 import math
-import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+from soppi_gym.core.files import write_atomically
 
 __all__ = ["BEGIN", "END", "BlockError", "read_block", "render_block", "replace_block", "write_block"]
 
@@ -147,15 +147,4 @@ def write_block(path: str | Path, key: str, values: Mapping[str, Any], metadata:
     tuned, tuning = read_block(text, path)
     tuned[key], tuning[key] = dict(values), dict(metadata)
     new = replace_block(text, tuned, tuning, path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, path.stat().st_mode & 0o777)
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(new)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomically(path, lambda handle: handle.write(new), mode=path.stat().st_mode & 0o777)
