@@ -152,6 +152,7 @@ def test_the_defaults_modules_import_only_the_core():
     for path in DEFAULTS.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("soppi_gym"):
-                assert node.module == "soppi_gym.core" or node.module.startswith("soppi_gym.envs.defaults"), path
+                core = node.module == "soppi_gym.core" or node.module.startswith("soppi_gym.core.")
+                assert core or node.module.startswith("soppi_gym.envs.defaults"), path
             elif isinstance(node, ast.Import):
                 assert not any(a.name.startswith("soppi_gym") for a in node.names), path
