@@ -47,7 +47,9 @@ class CartPoleSwingUpEnv(gym.Env):
         params: physical parameters (masses, friction, dt, force bound, integrator).
         cost: the task cost (reward = −running cost); default :func:`cartpole_swingup_cost`.
         episode_seconds: episode length; the env truncates after ``round(episode_seconds / dt)`` steps
-            (also with another ``dt``), so the registered env carries no extra ``TimeLimit``.
+            (also with another ``dt``). The registered env's ``TimeLimit`` is 500 steps (the default 10 s at
+            dt = 0.02 s, ``spec.max_episode_steps``): a longer episode also needs
+            ``gym.make(..., max_episode_steps=n)``.
 
     ``reset(options={"state": [x, x_dot, theta, theta_dot]})`` starts from another state.
     """
