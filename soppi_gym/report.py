@@ -2,9 +2,11 @@
 
 Reads every ``result.json`` below DIR (a record that is partial, corrupt or breaks the schema is skipped,
 named on stderr with its field, and listed in the report; a duplicate of a row's seed is counted once),
-tabulates mean ± std per setting, one-tailed Welch (and paired-seed) t-tests for the comparisons the
-experiment config lists (default: SOPPI vs each other planner at equal K, and SOPPI at its smallest K vs
-the others at their largest), and draws the figures.
+tabulates mean ± std per setting (with each row's configured episode length: runs of different lengths are
+separate rows, runs the env ended early are counted), what each row's controller costs (training env steps
+and seconds, model steps and milliseconds per control step), one-tailed Welch (and paired-seed) t-tests for
+the comparisons the experiment config lists (default: SOPPI vs each other planner at equal K, and SOPPI at its
+smallest K vs the others at their largest), and draws the figures.
 """
 
 from __future__ import annotations

@@ -4,11 +4,15 @@ Every record is checked against the schema (:class:`~soppi_gym.experiments.resul
 damaged one is skipped, named with its field, and listed in the report. Runs are grouped into rows by their
 label; runs with the same label whose agent configs differ in more than the seed are split, and the
 differing keys appended to the label, so no two settings are ever pooled; a second record of the same row
-and seed is listed as a duplicate and counted once. Settling times of runs that never settled are left out
-of a row's mean and counted instead (the paper's "did not converge" footnote). Every comparison is
-one-tailed: "row better than baseline" (a lower value for errors and times, a higher one for returns), with
-Welch's t-test over the runs and, where both rows share seeds, a paired t-test over the common seeds
-(common random numbers).
+and seed is listed as a duplicate and counted once. Runs of different configured episode lengths
+(``episode_steps``, or the env's own step limit when it is null: :func:`configured_steps`) are always separate
+rows, their labels saying the length, and never compared by default; runs the env ended early (a walker that
+fell) belong to their row and are counted in its episode column; each row's compute (training env steps and
+seconds, model steps and milliseconds per control step: :func:`run_compute`) has a table of its own. Settling
+times of runs that never settled are left out of a row's mean and counted instead (the paper's "did not
+converge" footnote). Every comparison is one-tailed: "row better than baseline" (a lower value for errors and
+times, a higher one for returns), with Welch's t-test over the runs and, where both rows share seeds, a paired
+t-test over the common seeds (common random numbers).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from gymnasium.envs.registration import registry
 
 from soppi_gym.envs.defaults import TASK_MODULES, task_tuning
 from soppi_gym.experiments.report_figures import draw_figures
@@ -28,12 +33,18 @@ from soppi_gym.experiments.results import RecordError, find_results, load_result
 from soppi_gym.experiments.significance import better
 
 __all__ = [
+    "COMPUTE_FIELDS",
     "MEDIAN_METRICS",
     "Row",
     "check_comparisons",
+    "compute_table",
+    "configured_steps",
     "default_comparisons",
+    "episode_cell",
     "group_runs",
     "load_runs",
+    "run_compute",
+    "run_steps",
     "tuning_lines",
     "weighting_table",
     "write_report",
@@ -47,6 +58,77 @@ _CARTPOLE_ORDER = ("mse_x", "ts_x_0.25", "ts_x_0.5", "mse_theta", "ts_theta_2", 
 _PUSH_ORDER = ("distance_error_mm", "along_error_mm", "lateral_error_mm", "angle_error_deg", "overshoot_mm",
                "min_distance_error_mm", "pushes_to_tolerance", "return", "length")
 _WALKER_ORDER = ("walking_time", "fell", "distance", "mean_speed", "stairs_climbed", "return", "length")
+
+COMPUTE_FIELDS = ("train_env_steps", "train_seconds", "model_steps_per_control_step")
+"""The keys of a record's ``compute`` object, in the order of the report's compute table."""
+
+
+def _positive_int(value: Any) -> int | None:
+    return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 else None
+
+
+def _env_step_limit(env_config: Any) -> int | None:
+    # Gymnasium's TimeLimit as gym.make sets it: the env config's kwargs.max_episode_steps, else the registered
+    # max_episode_steps (a plain registry lookup: an unregistered "module:Env" id is not imported, so no code runs)
+    if not isinstance(env_config, dict):
+        return None
+    kwargs = env_config.get("kwargs")
+    given = _positive_int(kwargs.get("max_episode_steps")) if isinstance(kwargs, dict) else None
+    if given is not None:
+        return given
+    env_id = env_config.get("id")
+    spec = registry.get(env_id) if isinstance(env_id, str) else None
+    return _positive_int(getattr(spec, "max_episode_steps", None))
+
+
+def configured_steps(run: dict[str, Any]) -> int | None:
+    """The episode length a run was configured to, in env steps: its ``episode_steps``, cut to the env's step
+    limit (Gymnasium's ``TimeLimit``: ``env.kwargs.max_episode_steps``, else the registered
+    ``max_episode_steps``) when that is shorter; the env's limit when ``episode_steps`` is null; None when the
+    record sets no length and the env has no known limit (the env alone ends the episode). A run that took
+    fewer steps was ended early by the env (a fall, a collision), which does not change its configured length."""
+    config = run.get("config") or {}
+    steps = _positive_int(config.get("episode_steps"))
+    limit = _env_step_limit(config.get("env"))
+    if steps is None:
+        return limit
+    return steps if limit is None else min(steps, limit)
+
+
+def run_steps(run: dict[str, Any]) -> int | None:
+    """The env steps a run took: the length of its per-step series (else its ``length`` metric); None when
+    the record has neither."""
+    series = run.get("series") or {}
+    for name in ("t", "action", "cost", "planner_ms"):
+        if isinstance(series.get(name), list):
+            return len(series[name])
+    length = (run.get("metrics") or {}).get("length")
+    if isinstance(length, (int, float)) and not isinstance(length, bool) and math.isfinite(length):
+        return int(length)
+    return None
+
+
+def run_compute(run: dict[str, Any]) -> dict[str, float | None]:
+    """What a run's controller cost, keyed by :data:`COMPUTE_FIELDS` (None: unknown): the record's ``compute``
+    object where it has one; else, for a record written before it existed, 0 training steps and seconds and
+    K·H model steps for a planner (``planner_config``'s ``num_samples`` × ``horizon``), and unknown training
+    with 0 model steps for an SB3 policy (which rolls out no model)."""
+    compute = run.get("compute")
+    if isinstance(compute, dict):
+        out: dict[str, float | None] = {}
+        for key in COMPUTE_FIELDS:
+            value = compute.get(key)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            out[key] = value if ok else None
+        return out
+    planner = run.get("planner_config")
+    if isinstance(planner, dict):
+        k, h = _positive_int(planner.get("num_samples")), _positive_int(planner.get("horizon"))
+        return {"train_env_steps": 0, "train_seconds": 0.0,
+                "model_steps_per_control_step": k * h if k is not None and h is not None else None}
+    agent = run.get("agent") or ((run.get("config") or {}).get("agent") or {}).get("name")
+    return {"train_env_steps": None, "train_seconds": None,
+            "model_steps_per_control_step": 0 if agent == "sb3" else None}
 
 
 @dataclass
@@ -85,10 +167,21 @@ class Row:
         return self.runs[0]["config"]["agent"].get("horizon")
 
     @property
+    def episode_steps(self) -> int | None:
+        """The configured episode length of the row's runs (:func:`configured_steps`; all its runs share it)."""
+        return configured_steps(self.runs[0])
+
+    @property
+    def dt(self) -> float | None:
+        """Seconds per env step (None when the records do not say)."""
+        dt = self.runs[0].get("dt")
+        return float(dt) if isinstance(dt, (int, float)) and not isinstance(dt, bool) and dt > 0 else None
+
+    @property
     def task(self) -> str:
-        """The env settings and episode length: rows are only compared within one task."""
+        """The env settings and configured episode length: rows are only compared within one task."""
         config = self.runs[0]["config"]
-        return repr((config.get("env"), config.get("episode_steps")))
+        return repr((config.get("env"), self.episode_steps))
 
     def values(self, metric: str) -> dict[int, float]:
         """Seed -> value of the runs where ``metric`` is a finite number."""
@@ -125,23 +218,37 @@ def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+_LENGTH_KEY = "episode_steps"
+"""The settings key of a run's configured episode length (:func:`configured_steps`, not the raw config value:
+``episode_steps=null`` and ``episode_steps=500`` on an env limited to 500 steps are one length, one row)."""
+
+
 def _settings(run: dict[str, Any]) -> dict[str, Any]:
     # everything that defines a row, flattened to dotted keys: the agent's settings but its seed and label,
-    # the env, the episode length, and what the identity adds (the resolved planner config, the package
-    # version, the files' contents), so a rerun under changed defaults is a row of its own, never a duplicate
+    # the env, the configured episode length, and what the identity adds (the resolved planner config, the
+    # package version, the files' contents), so a rerun under changed defaults is a row of its own, never a
+    # duplicate
     config = run["config"]
     agent = {k: v for k, v in config.get("agent", {}).items() if k not in ("seed", "label")}
     planner = {k: v for k, v in (run.get("planner_config") or {}).items() if k != "seed"}
     identity = run.get("identity") or {}
     extra = {"planner": planner, "version": identity.get("soppi_gym"), "files": identity.get("files")}
-    return _flatten({**agent, "env": config.get("env") or {}, "episode_steps": config.get("episode_steps"),
-                     **{k: v for k, v in extra.items() if v}})
+    return {**_flatten({**agent, "env": config.get("env") or {}, **{k: v for k, v in extra.items() if v}}),
+            _LENGTH_KEY: configured_steps(run)}
+
+
+def _suffix_part(key: str, value: Any) -> str:
+    # how a split label names a differing setting; the episode length always says its steps
+    if key == _LENGTH_KEY:
+        return f"{value} steps" if value is not None else "the env's own episode length"
+    return f"{key}={value}"
 
 
 def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
-    """Rows of runs sharing a label and settings (agent but its seed, env, episode length), ordered by
-    task, K and planner (the paper's table order); a label whose runs differ is split, the differing keys
-    appended."""
+    """Rows of runs sharing a label and settings (agent but its seed, env, configured episode length:
+    :func:`configured_steps`), ordered by task, K and planner (the paper's table order); a label whose runs
+    differ is split, the differing keys appended (a differing length as ``"…, 100 steps"``), so runs of
+    different lengths are never averaged. Runs that the env ended early keep their row."""
     by_label: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for run in runs:
         by_label[run["label"]].append(run)
@@ -156,9 +263,9 @@ def group_runs(runs: Iterable[dict[str, Any]]) -> list[Row]:
         split: dict[str, list[dict[str, Any]]] = defaultdict(list)
         for run, s in zip(members, settings, strict=True):
             # the keys this row sets (null means the default, left out), e.g. "svgd_step_size=2.0"
-            shown = [k for k in varying if s.get(k) is not None and not k.endswith("_target_")
+            shown = [k for k in varying if (s.get(k) is not None or k == _LENGTH_KEY) and not k.endswith("_target_")
                      and not (k.startswith("planner.") and k[len("planner."):] in varying)]  # said once
-            suffix = ", ".join(f"{k}={s[k]}" for k in shown)
+            suffix = ", ".join(_suffix_part(k, s.get(k)) for k in shown)
             split[f"{label}, {suffix}" if suffix else label].append(run)
         rows.extend(Row(name, group) for name, group in split.items())
     return sorted(rows, key=_row_order)
@@ -234,13 +341,41 @@ def _format_p(p: float) -> str:
     return f"**{text}**" if p < 0.05 else text
 
 
+def _seconds(steps: int, dt: float | None) -> str:
+    return f" ({steps * dt:.4g} s)" if dt is not None else ""
+
+
+def episode_cell(row: Row) -> str:
+    """The summary's episode column for ``row``: its configured length in steps and seconds, and how many of
+    its runs the env ended early (fewer steps than configured: a fall, a collision) with their mean length;
+    without a known length, the range of lengths the runs took."""
+    configured, n = row.episode_steps, len(row.runs)
+    taken = [run_steps(run) for run in row.runs]
+    known = [t for t in taken if t is not None]
+    if configured is None or any(t > configured for t in known):
+        if not known:
+            return "–"
+        low, high = min(known), max(known)
+        text = f"{low} steps{_seconds(low, row.dt)}" if low == high else f"{low}–{high} steps"
+        return f"ran {text}, " + ("no step limit known" if configured is None else
+                                  f"more than the {configured} configured (the env's own limit differs)")
+    text = f"{configured} steps{_seconds(configured, row.dt)}"
+    early = [t for t in known if t < configured]
+    if early:
+        text += f"; {len(early)} of {n} ended early (mean {np.mean(early):.4g} steps)"
+    if len(known) < n:
+        text += f"; {n - len(known)} of {n} without per-step records"
+    return text
+
+
 def summary_table(rows: Sequence[Row], metrics: Sequence[str]) -> list[str]:
-    """Markdown lines: one row per setting, ``mean ± std`` per metric, n, and runs that never settled."""
+    """Markdown lines: one row per setting, ``mean ± std`` per metric, n, runs that never settled, and the
+    episode (:func:`episode_cell`: configured length, runs ended early)."""
     # the "did not settle" column: settling times, or any metric missing from some runs
     settling = any(m.startswith("ts_") for m in metrics) or any(
         len(row.values(m)) < len(row.runs) for row in rows for m in metrics)
-    lines = ["| Run | n | " + " | ".join(metrics) + (" | did not settle |" if settling else " |"),
-             "|---|---|" + "---|" * len(metrics) + ("---|" if settling else "")]
+    lines = ["| Run | n | " + " | ".join(metrics) + (" | did not settle |" if settling else " |") + " episode |",
+             "|---|---|" + "---|" * len(metrics) + ("---|" if settling else "") + "---|"]
     for row in rows:
         cells, missing = [], []
         for metric in metrics:
@@ -254,7 +389,48 @@ def summary_table(rows: Sequence[Row], metrics: Sequence[str]) -> list[str]:
                 cell += f" (median {_format(float(np.median(values)))})"
             cells.append(cell)
         tail = f" | {'; '.join(missing) or '0'} |" if settling else " |"
-        lines.append(f"| {row.label} | {len(row.runs)} | " + " | ".join(cells) + tail)
+        lines.append(f"| {row.label} | {len(row.runs)} | " + " | ".join(cells) + tail + f" {episode_cell(row)} |")
+    return lines
+
+
+def _length_notes(rows: Sequence[Row]) -> list[str]:
+    # runs whose episode_steps asked for more steps than the env's limit allows (they ran the env's limit)
+    lines = []
+    for row in rows:
+        asked = sorted({run["config"].get("episode_steps") for run in row.runs
+                        if _positive_int(run["config"].get("episode_steps")) is not None
+                        and row.episode_steps is not None and run["config"]["episode_steps"] > row.episode_steps})
+        if asked:
+            lines.append(f"- {row.label}: episode_steps={', '.join(map(str, asked))} is longer than the env's step "
+                         f"limit, so those runs ran {row.episode_steps} steps (a longer episode also needs "
+                         "env.kwargs.max_episode_steps)")
+    return lines
+
+
+def _compute_cell(values: Sequence[float | None], integer: bool) -> str:
+    known = [float(v) for v in values if v is not None]
+    if not known:
+        return "–"
+    if len(set(known)) == 1:
+        cell = f"{int(known[0]):,}" if integer or known[0] == 0 else _format(known[0])
+    else:
+        cell = f"{_format(float(np.mean(known)))} ± {_format(float(np.std(known, ddof=1)))}"
+    return cell + (f" ({len(known)} of {len(values)} runs)" if len(known) < len(values) else "")
+
+
+def compute_table(rows: Sequence[Row]) -> list[str]:
+    """Markdown lines: what each row's controller cost (:func:`run_compute`): training env steps and seconds,
+    model steps per control step (one value when the runs agree, else mean ± std; ``–`` unknown), and the mean
+    ± std over runs of ``ms_per_step``."""
+    lines = ["| Run | training env steps | training s | model steps / control step | ms / control step |",
+             "|---|---|---|---|---|"]
+    for row in rows:
+        compute = [run_compute(run) for run in row.runs]
+        cells = [_compute_cell([c[key] for c in compute], integer=key != "train_seconds") for key in COMPUTE_FIELDS]
+        ms = list(row.values("ms_per_step").values())
+        cells.append("–" if not ms else _format(ms[0]) if len(ms) == 1 else
+                     f"{_format(float(np.mean(ms)))} ± {_format(float(np.std(ms, ddof=1)))}")
+        lines.append(f"| {row.label} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -271,7 +447,8 @@ def check_comparisons(rows: Sequence[Row], comparisons: Sequence[Sequence[str]])
 
 def comparison_tables(rows: Sequence[Row], metrics: Sequence[str], comparisons: Sequence[Sequence[str]]) -> list[str]:
     """Markdown lines: for each pair (row, baseline), the Welch p-value per metric, then the paired
-    difference and p-value over common seeds (a pair naming a missing row gets a line that says so)."""
+    difference and p-value over common seeds (a pair naming a missing row gets a line that says so; a pair of
+    rows with different configured episode lengths says so in its name)."""
     by_label = {r.label: r for r in rows}
     lines = ["| Comparison (one-tailed: row better than baseline) | test | " + " | ".join(metrics) + " |",
              "|---|---|" + "---|" * len(metrics)]
@@ -287,8 +464,11 @@ def comparison_tables(rows: Sequence[Row], metrics: Sequence[str], comparisons: 
             p, (diff, pp, n) = better(metric, by_label[a].values(metric), by_label[b].values(metric))
             welch.append(_format_p(p))
             paired.append(f"{_format(diff)} (p {_format_p(pp)}, n={n})" if n else "–")
-        lines.append(f"| {a} vs {b} | Welch p | " + " | ".join(welch) + " |")
-        lines.append(f"| {a} vs {b} | paired Δ | " + " | ".join(paired) + " |")
+        lengths = by_label[a].episode_steps, by_label[b].episode_steps
+        name = f"{a} vs {b}" + ("" if lengths[0] == lengths[1] else
+                                f" (episode lengths differ: {lengths[0]} vs {lengths[1]} steps)")
+        lines.append(f"| {name} | Welch p | " + " | ".join(welch) + " |")
+        lines.append(f"| {name} | paired Δ | " + " | ".join(paired) + " |")
     return lines
 
 
@@ -444,11 +624,25 @@ def write_report(root: str | Path, comparisons: Sequence[Sequence[str]] | str | 
         check_comparisons(rows, comparisons)
     metrics = _metric_names(rows)
     lines += ["", "## Results (mean ± std over seeds)", "", *summary_table(rows, metrics)]
-    settling_note = ("Settling times of runs that did not settle are left out of the mean and counted in the last "
-                     "column. " if any(m.startswith("ts_") for m in metrics) else "")
+    settling_note = ("Settling times of runs that did not settle are left out of the mean and counted in the "
+                     "\"did not settle\" column. " if any(m.startswith("ts_") for m in metrics) else "")
     lines += ["", settling_note + "`ms_per_step` is the wall time of each `predict` during the sweep, on "
               "whatever load the machine had (the benchmarks in `benchmarks/` time planners fairly, interleaved in "
               "one process).",
+              "", "Episode: each row's configured length (`episode_steps`, or the env's own step limit when it is "
+              "null) in env steps and seconds. Runs of different configured lengths are separate rows (the label "
+              "says the length) and are never averaged or compared by default; runs the env ended early (a fall, a "
+              "collision: fewer steps than configured) are averaged with their row and counted here.",
+              *(["", *length_notes] if (length_notes := _length_notes(rows)) else []),
+              "", "## Compute per row", "", *compute_table(rows), "",
+              "Training: the env steps and wall-clock seconds spent training the controller (an SB3 policy's "
+              "training budget; 0 for a planner, which trains nothing; learned dynamics models and reference "
+              "policies that some planner rows use were trained once, offline, and are not counted; – unknown: a "
+              "record written before records carried `compute`). Model steps: the dynamics-model steps one control "
+              "step rolls out for its samples, K samples × H steps for a planner and 0 for a policy; the gradient "
+              "passes and extra rollouts of the iterative planners (SOPPI's SVGD steps, Stein MPC's iterations, "
+              "SVG-MPPI's guide, the autograd baselines' gradient iterations) are not counted, so for them it is a "
+              "lower bound. ms / control step: mean ± std over runs of `ms_per_step`.",
               "", "## Update rule and clamping per row", "", *_update_rules(rows)]
     tuning = tuning_lines(rows)
     if tuning:

@@ -21,6 +21,7 @@ __all__ = [
     "plot_push_distance",
     "plot_response_bands",
     "plot_walker_heights",
+    "sample_count_families",
 ]
 
 _VS_K_METRICS = ("mse_theta", "ts_theta_5", "ts_theta_10", "mse_x", "return", "walking_time")
@@ -165,16 +166,39 @@ def _family(row: Any) -> str:
     return ", ".join(bits)
 
 
+def sample_count_families(rows: Sequence[Any]) -> dict[str, list[Any]]:
+    """The lines of the metric-vs-K figure: rows with a K grouped by planner family (agent, update rule, H)
+    within one task (env settings and configured episode length, ``row.task``), so rows of different episode
+    lengths are never one line; a family's name says its length when the rows have several. Only families
+    with two or more K."""
+    grouped: dict[tuple[str, str], list[Any]] = defaultdict(list)
+    for row in rows:
+        if row.num_samples is not None:
+            grouped[(row.task, _family(row))].append(row)
+    lengths: dict[str, int | None] = {}  # task -> its configured episode length, in order of appearance
+    for (task, _), members in grouped.items():
+        lengths.setdefault(task, members[0].episode_steps)
+    tasks = list(lengths)
+    distinct = len(set(lengths.values())) == len(tasks)  # the lengths alone tell the tasks apart
+    families = {}
+    for (task, family), members in grouped.items():
+        if len({r.num_samples for r in members}) < 2:
+            continue
+        name = family
+        if len(tasks) > 1:
+            length = lengths[task]
+            name += f", {length} steps" if length is not None else ""
+            name += "" if distinct else f" (env settings {tasks.index(task) + 1})"
+        families[name] = members
+    return families
+
+
 def plot_metric_vs_samples(rows: Sequence[Any], path: Path) -> Path | None:
-    """Each metric against K per planner family (agent, update rule, H), mean and 95 % t-interval.
+    """Each metric against K per planner family (:func:`sample_count_families`), mean and 95 % t-interval.
     None unless some family has runs at two or more K."""
     from scipy import stats  # deferred: slow to import, and only the intervals need it
 
-    families: dict[str, list[Any]] = defaultdict(list)
-    for row in rows:
-        if row.num_samples is not None:
-            families[_family(row)].append(row)
-    families = {k: v for k, v in families.items() if len({r.num_samples for r in v}) >= 2}
+    families = sample_count_families(rows)
     if not families:
         return None
     metrics = [m for m in _VS_K_METRICS if any(row.values(m) for rs in families.values() for row in rs)][:3]
