@@ -147,8 +147,9 @@ def test_optuna_sweeper_tunes_on_the_objective(tmp_path):
 
 def test_sb3_model_trains_and_runs_through_the_same_runner(tmp_path):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    train = subprocess.run([sys.executable, "-m", "soppi_gym.train_sb3", "total_timesteps=256",
-                            "algo_kwargs={n_steps: 128, batch_size: 64, n_epochs: 1}", "eval_episodes=1",
+    train = subprocess.run([sys.executable, "-m", "soppi_gym.train_sb3", "algo=ppo", "n_envs=1",
+                            "total_timesteps=256", "algo_kwargs={n_steps: 128, batch_size: 64, n_epochs: 1}",
+                            "eval_freq=128", "final_eval_episodes=1",
                             "env.kwargs.episode_seconds=0.5", "progress=false"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert train.returncode == 0, train.stderr[-3000:]
@@ -161,14 +162,17 @@ def test_sb3_model_trains_and_runs_through_the_same_runner(tmp_path):
     assert record["label"] == "SB3 PPO" and len(record["series"]["action"]) == 10
 
     from soppi_gym.agents.sb3 import SB3Agent
+    from soppi_gym.agents.sb3_files import load_pickled_statistics
+    from soppi_gym.envs.observation_features import angle_features
 
-    agent = SB3Agent.load(model_dir / "model.zip", trust_pickle=True)
+    zipped = SB3Agent.load(model_dir / "model.zip", trust_pickle=True)  # SB3's own files: θ as (cos, sin) inside
+    agent = SB3Agent(zipped.model, *load_pickled_statistics(model_dir / "model_vecnormalize.pkl"), angle_dims=[2])
     exported = SB3Agent.load(model_dir)
     observation = np.array([0.1, -0.2, 3.0, 0.5])
     expected, _ = agent.model.predict(agent.normalize(observation), deterministic=True)
     np.testing.assert_array_equal(agent.predict(observation)[0], expected)
     np.testing.assert_array_equal(exported.predict(observation)[0], expected)
-    assert not np.allclose(agent.normalize(observation), observation)  # the statistics are applied
+    assert not np.allclose(agent.normalize(observation), angle_features(observation, [2]))  # statistics applied
 
 
 def test_learned_dynamics_train_and_plan_through_the_app(tmp_path):

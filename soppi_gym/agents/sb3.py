@@ -9,11 +9,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+import torch
+from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from soppi_gym.agents.sb3_files import (
@@ -26,9 +29,11 @@ from soppi_gym.agents.sb3_files import (
     load_pickled_statistics,
     load_safe_policy,
     load_statistics,
+    raw_angle_dims,
     untrusted_file_error,
     vecnormalize_path,
 )
+from soppi_gym.envs.observation_features import angle_features
 
 __all__ = ["SB3Agent", "convert_sb3_model"]
 
@@ -57,10 +62,16 @@ class SB3Agent:
         deterministic: the default of ``predict``'s ``deterministic`` (True: the policy's mean action).
         algorithm: the algorithm's display name (``"PPO"``; None: ``model``'s class name when it is an SB3
             algorithm, else None).
+        angle_dims: the raw observation's entries the policy sees as ``(cos, sin)`` (the export's
+            ``observation_features``; :func:`~soppi_gym.envs.observation_features.angle_features`), applied
+            before the normalisation; None: the observation as it is.
+        seed: seeds the sampling of stochastic actions (``deterministic=False``) from a generator of the
+            agent's own, so a seeded evaluation repeats and different seeds differ (None: torch's global one).
     """
 
     def __init__(self, model: Any, obs_rms: Any = None, clip_obs: float = 10.0, epsilon: float = 1e-8,
-                 deterministic: bool = True, algorithm: str | None = None) -> None:
+                 deterministic: bool = True, algorithm: str | None = None, *,
+                 angle_dims: Sequence[int] | None = None, seed: int | None = None) -> None:
         self.model = model
         self.obs_rms = obs_rms
         self.clip_obs = clip_obs
@@ -71,10 +82,19 @@ class SB3Agent:
         self.algorithm = None if algorithm is None else str(algorithm).upper()
         self.observation_space = getattr(model, "observation_space", None)
         self.action_space = getattr(model, "action_space", None)
+        self.angle_dims = None
+        if angle_dims is not None:
+            self.angle_dims = raw_angle_dims(list(angle_dims), self.observation_space, "angle_dims")
+            size = self.observation_space.shape[0] - len(self.angle_dims)
+            self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+        self._rng_state = None if seed is None else torch.Generator().manual_seed(seed).get_state()
 
     @classmethod
     def load(cls, path: str | Path, algo: str | None = None, vecnormalize: str | Path | None = None,
-             device: str = "cpu", deterministic: bool = True, *, trust_pickle: bool = False) -> SB3Agent:
+             device: str = "cpu", deterministic: bool = True, *, trust_pickle: bool = False,
+             seed: int | None = None) -> SB3Agent:
         """Load a policy and, if given or found next to it, its VecNormalize statistics.
 
         Args:
@@ -88,6 +108,7 @@ class SB3Agent:
             device: torch device of the policy.
             deterministic: the default of ``predict``'s ``deterministic``.
             trust_pickle: allow SB3's pickled files (they run code when crafted): only for files you trust.
+            seed: seeds stochastic actions (see the class).
 
         Raises:
             UntrustedFileError: (a ``ValueError``) for a pickled file without ``trust_pickle=True``, saying why
@@ -100,8 +121,10 @@ class SB3Agent:
             raise ValueError(f"vecnormalize {str(stats_path)!r} does not exist")
         if stats_path is not None and stats_path.suffix != ".npz" and not trust_pickle:
             raise untrusted_file_error("vecnormalize", stats_path)
+        angle_dims = None
         if is_safe_export(path):
             policy, data = load_safe_policy(path, device)
+            angle_dims = (data.get("observation_features") or {}).get("angle_dims")
             folder = path if path.is_dir() else path.parent
             model, algorithm = policy, data.get("algorithm")
             if algo is not None and algorithm is not None and algo.lower() != algorithm:
@@ -127,10 +150,14 @@ class SB3Agent:
             obs_rms, clip_obs, epsilon = load_statistics(stats_path, model.observation_space.shape)
         elif stats_path is not None:
             obs_rms, clip_obs, epsilon = load_pickled_statistics(stats_path)
-        return cls(model, obs_rms, clip_obs, epsilon, deterministic, algorithm=algorithm)
+        return cls(model, obs_rms, clip_obs, epsilon, deterministic, algorithm=algorithm, angle_dims=angle_dims,
+                   seed=seed)
 
     def normalize(self, observation: np.ndarray) -> np.ndarray:
-        """The observation as the policy saw it in training (VecNormalize's transform)."""
+        """The observation as the policy saw it in training: its angle features, if any, then VecNormalize's
+        transform."""
+        if self.angle_dims is not None:
+            observation = angle_features(observation, self.angle_dims)
         if self.obs_rms is None:
             return observation
         scaled = (observation - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
@@ -146,4 +173,11 @@ class SB3Agent:
         """SB3's ``predict`` on the normalised observation (single or batched, as SB3 accepts)."""
         deterministic = self.deterministic if deterministic is None else deterministic
         observation = self.normalize(np.asarray(observation))
-        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        if deterministic or self._rng_state is None:
+            return self.model.predict(observation, state=state, episode_start=episode_start,
+                                      deterministic=deterministic)
+        with torch.random.fork_rng(devices=[]):  # the agent's own generator: torch's global one is left alone
+            torch.set_rng_state(self._rng_state)
+            result = self.model.predict(observation, state=state, episode_start=episode_start, deterministic=False)
+            self._rng_state = torch.get_rng_state()
+        return result

@@ -40,6 +40,7 @@ from soppi_gym.agents.sb3_json import (
     encode_space,
     parameter_lower_bound,
 )
+from soppi_gym.envs.observation_features import check_angle_dims
 from soppi_gym.models.learned import WeightsError, check_declared_shapes, check_state_dict, read_weights_file
 
 __all__ = [
@@ -58,6 +59,7 @@ __all__ = [
     "load_pickled_statistics",
     "load_safe_policy",
     "load_statistics",
+    "raw_angle_dims",
     "untrusted_file_error",
     "vecnormalize_path",
 ]
@@ -206,7 +208,25 @@ def load_safe_policy(path: str | Path, device: str | torch.device = "cpu") -> tu
     policy.load_state_dict(state_dict)
     policy.to(device)
     policy.set_training_mode(False)
+    features = data.get("observation_features")
+    if features is not None:
+        if not isinstance(features, dict) or set(features) != {"angle_dims"}:
+            raise ValueError(f"{description}: observation_features must be {{'angle_dims': [...]}}, got {features!r}")
+        raw_angle_dims(features["angle_dims"], observation_space, f"{description}: observation_features.angle_dims")
     return policy, data
+
+
+def raw_angle_dims(angle_dims: Any, feature_space: spaces.Space, name: str) -> tuple[int, ...]:
+    """The angle indices of the raw observation whose ``(cos, sin)`` features make up ``feature_space`` (a
+    one-dimensional Box of ``n + len(angle_dims)`` entries), checked (:func:`check_angle_dims`).
+
+    Raises:
+        ValueError: naming ``name`` when they are not distinct indices of the raw observation.
+    """
+    if not isinstance(feature_space, spaces.Box) or len(feature_space.shape) != 1:
+        raise ValueError(f"{name}: angle features need a one-dimensional Box observation space, got {feature_space!r}")
+    count = len(angle_dims) if isinstance(angle_dims, (list, tuple)) else 0
+    return check_angle_dims(angle_dims, feature_space.shape[0] - count, name)
 
 
 # -- VecNormalize statistics ----------------------------------------------------------------------------------
@@ -266,7 +286,8 @@ def _write_atomic(path: Path, write: Any) -> None:
     temporary.replace(path)
 
 
-def export_safe(model: Any, out: str | Path, vecnormalize: Any = None, algo: str | None = None) -> Path:
+def export_safe(model: Any, out: str | Path, vecnormalize: Any = None, algo: str | None = None,
+                angle_dims: Sequence[int] | None = None) -> Path:
     """Write ``model``'s policy (and ``vecnormalize``'s observation statistics) into the folder ``out`` in the
     pickle-free format :meth:`SB3Agent.load` reads without trust; returns ``out``.
 
@@ -276,6 +297,9 @@ def export_safe(model: Any, out: str | Path, vecnormalize: Any = None, algo: str
             and a stale ``vecnormalize.npz`` is removed when ``vecnormalize`` is None).
         vecnormalize: a ``VecNormalize`` (its ``obs_rms``, ``clip_obs``, ``epsilon``, ``norm_obs``) or None.
         algo: the algorithm's name (None: from ``model``'s class; null in the file for a bare policy).
+        angle_dims: the indices of the env's raw observation that the policy saw as ``(cos, sin)``
+            (:class:`~soppi_gym.envs.observation_features.AngleFeatures` in training), recorded as
+            ``observation_features`` so the loaded agent applies the same map; None: the raw observation.
 
     Raises:
         ValueError: when the policy is not one of :data:`POLICY_CLASSES` with a flatten features extractor, or
@@ -300,6 +324,9 @@ def export_safe(model: Any, out: str | Path, vecnormalize: Any = None, algo: str
             "observation_space": encode_space(policy.observation_space, "observation_space"),
             "action_space": encode_space(policy.action_space, "action_space"),
             "policy_kwargs": kwargs, "stable_baselines3_version": stable_baselines3.__version__}
+    if angle_dims is not None:
+        data["observation_features"] = {"angle_dims": list(raw_angle_dims(angle_dims, policy.observation_space,
+                                                                           "angle_dims"))}
     decode_policy_kwargs(class_name, kwargs, "the exported policy")  # what load will accept
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

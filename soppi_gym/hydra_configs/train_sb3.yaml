@@ -1,21 +1,31 @@
-# `python -m soppi_gym.train_sb3 env=cartpole_swingup algo=ppo total_timesteps=100000`: train an SB3
-# policy on one of the app's envs and save it into the run folder: the pickle-free export (policy.json,
-# policy.pt, vecnormalize.npz) for `python -m soppi_gym agent=sb3 agent.path=<run folder>`, SB3's own
-# model.zip / model_vecnormalize.pkl (pickled: they load only with trust_pickle=true), and train_result.json.
+# `python -m soppi_gym.train_sb3 algo=sac env=cartpole_swingup`: train a Stable-Baselines3 (or sb3-contrib)
+# policy on one of the app's envs with rl-zoo's conventions, into logs/train_sb3/<algo>/<env>_<seed>/:
+# the pickle-free export (policy.json, policy.pt, vecnormalize.npz) for `python -m soppi_gym agent=sb3
+# agent.path=<run folder>` (and best/ for the best evaluation), SB3's own model.zip / model_vecnormalize.pkl
+# (pickled: they load only with trust_pickle=true), checkpoints/, monitor/ (Monitor CSVs), eval/
+# (EvalCallback's evaluations.npz), tensorboard/, learning_curve.csv and train_result.json.
 defaults:
   - env: cartpole_swingup
   - _self_
 
-algo: ppo               # a2c, ddpg, dqn, ppo, sac, td3
-total_timesteps: 100000
+algo: sac               # a2c, ddpg, ppo, sac, td3, tqc (sb3-contrib)
+hyperparams: null       # null: the entry for env.name in hydra_configs/sb3_hyperparams/<algo>.yaml (rl-zoo's layout);
+                        # or a whole entry here (n_timesteps, n_envs, normalize, env_wrapper, policy, algorithm args)
+algo_kwargs: null       # overrides of the entry's algorithm arguments (e.g. {learning_rate: 3e-4, batch_size: 128})
+total_timesteps: null   # env steps to train (null: the entry's n_timesteps)
+n_envs: null            # parallel training envs (null: the entry's)
+normalize: null         # VecNormalize: true/false or {norm_obs: .., norm_reward: ..} (null: the entry's)
+vec_env: dummy          # dummy (one process) or subproc (one process per env)
 seed: 0
-n_envs: 1               # parallel envs (DummyVecEnv)
-normalize: true         # VecNormalize observations (the statistics are saved with the policy)
 device: cpu
-policy: MlpPolicy
-algo_kwargs: null       # passed to the algorithm (e.g. {n_steps: 512, batch_size: 64})
-eval_episodes: 5        # deterministic evaluation episodes after training
-progress: true
+torch_threads: 1        # torch threads of the learner (null: torch's default)
+eval_freq: 10000        # env steps between evaluations on a separate env (EvalCallback; 0: none)
+eval_episodes: 1        # episodes per evaluation
+eval_deterministic: true
+checkpoint_freq: 50000  # env steps between checkpoints (0: none)
+tensorboard: true       # TensorBoard logs in tensorboard/ (tensorboard --logdir logs/train_sb3)
+final_eval_episodes: 5  # episodes of the exported policy after training, reported in train_result.json
+progress: true          # SB3's progress bar
 
 hydra:
   run:
