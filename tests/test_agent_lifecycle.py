@@ -319,3 +319,47 @@ def test_license_is_mit_as_the_package_metadata_says():
     text = (ROOT / "LICENSE").read_text(encoding="utf-8")
     assert text.startswith("MIT License") and "Copyright (c) 2026 soppi_gym contributors" in text
     assert tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["license"] == "MIT"
+
+
+# -- the logger (SB3's configure logger) ----------------------------------------------------------------------
+def test_the_agent_logs_each_step_to_an_sb3_logger(tmp_path):
+    from stable_baselines3.common.logger import configure
+
+    env = gym.make(CARTPOLE)
+    agent = SOPPIAgent(env, seed=0, **SMALL)
+    agent.set_logger(configure(str(tmp_path), ["csv", "tensorboard"]))
+    assert agent.logger is not None
+    observation, _ = env.reset(seed=0)
+    _run(agent, env, observation, 4)
+    agent.logger.close()
+    import csv
+
+    with open(tmp_path / "progress.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 4
+    for key in ("plan/ms", "plan/temperature", "plan/ess", "plan/driving_step", "plan/repulsive_step"):
+        values = [float(row[key]) for row in rows]
+        assert all(np.isfinite(values)), key
+    assert float(rows[0]["plan/ess"]) >= 1.0  # an ESS, not a fraction
+    assert list(tmp_path.glob("events.out.tfevents.*"))
+
+
+def test_without_dump_every_step_the_caller_adds_values_and_dumps(tmp_path):
+    from stable_baselines3.common.logger import configure
+
+    env = gym.make(CARTPOLE)
+    agent = MPPIAgent(env, seed=0, **SMALL)
+    logger = configure(str(tmp_path), ["csv"])
+    agent.set_logger(logger, dump_every_step=False)
+    observation, _ = env.reset(seed=0)
+    agent.predict(observation)
+    assert (tmp_path / "progress.csv").read_text() == ""  # nothing dumped by the agent
+    logger.record("env/cost", 1.5)
+    logger.dump(0)
+    logger.close()
+    text = (tmp_path / "progress.csv").read_text()
+    assert "env/cost" in text and "plan/ess" in text
+    agent.set_logger(None)
+    agent.predict(observation)  # no logger: nothing is recorded
+    with pytest.raises(ValueError, match="logger must be an SB3 logger"):
+        agent.set_logger("tensorboard")

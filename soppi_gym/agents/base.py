@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -159,6 +160,9 @@ class MPCAgent:
         if self.reference is not None:
             self.reference.attach(self.planner)
         self._plan_states: list[PlanState] = []
+        self._logger: Any = None
+        self._dump_every_step = True
+        self._logged_steps = 0
         self._build_arguments = {  # what save() records of the task and load() passes again (see _task_identity)
             "model": self.model, "cost": task_cost, "model_given": model_given, "cost_given": cost_given,
             "gradient_model": given_gradient_model, "gradient_weights": given_gradient_weights,
@@ -269,8 +273,11 @@ class MPCAgent:
                 x0 = np.asarray(self.state_from_observation(batch[i]), dtype=np.float64)
             if self.reference is not None:
                 plans[i] = self.reference.prepare(torch.from_numpy(x0), plans[i], self.model, self.cost, self.planner)
+            tic = time.perf_counter()
             action, plans[i] = self.planner.plan(torch.from_numpy(x0), plans[i])
             actions[i] = action.detach().cpu().numpy()
+            if i == 0 and self._logger is not None:
+                self._log_step(plans[0], time.perf_counter() - tic)
         if isinstance(self.action_space, spaces.Box):
             low = self.action_space.low.reshape(-1)
             high = self.action_space.high.reshape(-1)
@@ -286,6 +293,43 @@ class MPCAgent:
         a seed from :meth:`set_random_seed` is forgotten too)."""
         self._plan_states = []
         self._random_seed = None
+
+    # -- logging ---------------------------------------------------------------------------------------
+    @property
+    def logger(self) -> Any:
+        """The Stable-Baselines3 logger the agent records its steps to (None: no logging; see
+        :meth:`set_logger`)."""
+        return self._logger
+
+    def set_logger(self, logger: Any, dump_every_step: bool = True) -> None:
+        """Record every step of env 0 to ``logger``, as SB3's ``BaseAlgorithm.set_logger``: a logger from
+        ``stable_baselines3.common.logger.configure(folder, ["stdout", "csv", "tensorboard"])``, or None to stop.
+
+        Each ``predict`` records ``plan/ms`` (the planning time of env 0) and the planner's scalar diagnostics
+        as ``plan/<name>``: ``temperature`` and ``ess`` (λ and the effective sample size of the weights), and
+        SOPPI's SVGD move sizes ``driving_step``, ``repulsive_step``, ``move``. With ``dump_every_step`` the agent
+        then writes the row (``logger.dump(step)``, step = the number of logged steps); without, the caller adds
+        its own values (the experiments app: the env's cost) and dumps. Reading the diagnostics synchronises
+        with the device once per step, so it costs a little time; without a logger nothing is read.
+
+        Raises:
+            ValueError: naming ``logger`` when it has no ``record`` and ``dump`` (not an SB3 logger).
+        """
+        if logger is not None and not (callable(getattr(logger, "record", None))
+                                       and callable(getattr(logger, "dump", None))):
+            raise ValueError(f"logger must be an SB3 logger (stable_baselines3.common.logger.configure(...)) or "
+                             f"None, got {logger!r}")
+        self._logger, self._dump_every_step = logger, bool(dump_every_step)
+
+    def _log_step(self, plan: PlanState, seconds: float) -> None:
+        self._logger.record("plan/ms", seconds * 1e3)
+        extras = getattr(plan.last, "extras", None) or {}
+        for name, value in extras.items():
+            if isinstance(value, torch.Tensor) and value.numel() == 1:
+                self._logger.record(f"plan/{name}", float(value))
+        if self._dump_every_step:
+            self._logger.dump(self._logged_steps)
+        self._logged_steps += 1
 
     # -- SB3's BaseAlgorithm lifecycle ----------------------------------------------------------------
     def get_env(self) -> Any:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,6 +55,7 @@ def run_episode(
     max_steps: int | None = None,
     seed: int | None = None,
     progress: bool | str = False,
+    on_step: Callable[[int, float, float], None] | None = None,
 ) -> EpisodeResult:
     """Reset ``env`` and step it with ``agent.predict`` until the episode ends or ``max_steps``.
 
@@ -64,6 +66,8 @@ def run_episode(
         max_steps: stop after this many steps (default: until terminated or truncated).
         seed: passed to ``env.reset``.
         progress: show a progress bar (a string is used as its label).
+        on_step: called after each env step with ``(step, reward, plan_seconds)`` (step counts from 0), e.g.
+            to log it (the experiments app's ``logger=``).
     """
     if max_steps is not None and max_steps <= 0:
         raise ValueError(f"max_steps must be a positive integer or None, got {max_steps!r}")
@@ -88,6 +92,8 @@ def run_episode(
         states.append(_true_state(env, observation))
         actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
         rewards.append(float(reward))
+        if on_step is not None:
+            on_step(len(actions) - 1, float(reward), seconds[-1])
         bar.update(1)
         if terminated or truncated:
             break
