@@ -80,6 +80,7 @@ nav:
       - Pushing: tasks/pushing.md
       - Point mass and obstacle: tasks/point_mass_obstacle.md
   - Experiments app: experiments.md
+  - SB3 baselines: sb3.md
   - Tuning: tuning.md
   - Speed: speed.md
   - Security: security.md
