@@ -50,6 +50,8 @@ class CartPoleSwingUpEnv(gym.Env):
             (also with another ``dt``). The registered env's ``TimeLimit`` is 500 steps (the default 10 s at
             dt = 0.02 s, ``spec.max_episode_steps``): a longer episode also needs
             ``gym.make(..., max_episode_steps=n)``.
+        width, height: the size of a rendered frame in pixels (default 600 × 400; the track shows 6 m of x
+            across the width whatever the size).
 
     ``reset(options={"state": [x, x_dot, theta, theta_dot]})`` starts from another state.
     """
@@ -62,9 +64,15 @@ class CartPoleSwingUpEnv(gym.Env):
         params: CartPoleParams | None = None,
         cost: QuadraticCost | None = None,
         episode_seconds: float = 10.0,
+        width: int = 600,
+        height: int = 400,
     ) -> None:
         if not (isinstance(episode_seconds, (int, float)) and math.isfinite(episode_seconds) and episode_seconds > 0):
             raise ValueError(f"episode_seconds must be a finite number > 0, got {episode_seconds!r}")
+        for name, value in (("width", width), ("height", height)):
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or not 16 <= value <= 8192:
+                raise ValueError(f"{name} must be an integer number of pixels in [16, 8192], got {value!r}")
+        self.width, self.height = int(width), int(height)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
@@ -140,25 +148,25 @@ class CartPoleSwingUpEnv(gym.Env):
             return None
         import pygame  # imported lazily: only rendering needs it
 
-        width, height = 600, 400
-        if self._surface is None:
-            pygame.init()
+        width, height = self.width, self.height
+        if self._surface is None or self._surface.get_size() != (width, height):
+            # an off-screen surface needs no pygame.init() (which would open a display and an audio device)
             self._surface = pygame.Surface((width, height))
         surface = self._surface
         surface.fill((255, 255, 255))
         world_width = 6.0
-        scale = width / world_width
+        scale = width / world_width  # pixels per metre (100 at the default 600 px)
         x, _, theta, _ = self.state
         cart_x = width / 2 + x * scale
         cart_y = height * 0.6
         pygame.draw.line(surface, (0, 0, 0), (0, cart_y), (width, cart_y), 1)
-        cart = pygame.Rect(0, 0, 50, 30)
+        cart = pygame.Rect(0, 0, max(2, round(0.5 * scale)), max(2, round(0.3 * scale)))  # 0.5 m × 0.3 m
         cart.center = (int(cart_x), int(cart_y))
         pygame.draw.rect(surface, (40, 40, 40), cart)
         pole_length = 2 * self.params.pole_half_length * scale
         tip = (cart_x + pole_length * math.sin(theta), cart_y - pole_length * math.cos(theta))
-        pygame.draw.line(surface, (202, 152, 101), (cart_x, cart_y), tip, 8)
-        pygame.draw.circle(surface, (129, 132, 203), (int(cart_x), int(cart_y)), 5)
+        pygame.draw.line(surface, (202, 152, 101), (cart_x, cart_y), tip, max(1, round(0.08 * scale)))
+        pygame.draw.circle(surface, (129, 132, 203), (int(cart_x), int(cart_y)), max(1, round(0.05 * scale)))
         return np.transpose(pygame.surfarray.array3d(surface), (1, 0, 2)).copy()
 
     def close(self) -> None:
