@@ -52,6 +52,7 @@ from soppi_gym.envs.defaults.common import tuned_keys
 from soppi_gym.envs.mujoco_tasks import env_name
 from soppi_gym.experiments.app import execute_run, make_env
 from soppi_gym.experiments.identity import code_version, identity_hash, package_version
+from soppi_gym.experiments.overrides import AGENT_OPTIONS, OverrideError, check_command_line, merge_agent_options
 from soppi_gym.experiments.results import write_json_atomic
 from soppi_gym.experiments.significance import HIGHER_IS_BETTER
 
@@ -497,6 +498,8 @@ def tune(cfg: DictConfig | Mapping[str, Any], *, agent_choice: str | None = None
                         "soppi-gym)")
     if not OmegaConf.is_config(cfg):
         cfg = OmegaConf.create(dict(cfg))
+    if AGENT_OPTIONS in cfg:  # agents.<name>.<key>: the tuned agent's own settings
+        cfg = merge_agent_options(cfg)
     settings = _settings(cfg, agent_choice, command)
     study_identity = _study_identity(cfg, settings)
     study_hash = identity_hash(study_identity)
@@ -611,7 +614,14 @@ def _job(cfg: DictConfig) -> float:
 
 
 def main() -> Any:
-    """The entry point: Hydra's command line (``python -m soppi_gym.tune --help``)."""
+    """The entry point: Hydra's command line (``python -m soppi_gym.tune --help``); an unknown key, config-group
+    choice (``env=`` also takes a registered Gymnasium id) or agent name exits with status 2 and one line naming
+    the closest valid names."""
+    try:
+        check_command_line(sys.argv[1:], config_name="tune")
+    except OverrideError as error:
+        print(f"soppi-gym-tune: error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
     return _job()
 
 

@@ -9,6 +9,9 @@
 
 from __future__ import annotations
 
+import json
+import math
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from types import SimpleNamespace
@@ -35,7 +38,60 @@ from soppi_gym.agents.sb3_files import (
 )
 from soppi_gym.envs.observation_features import angle_features
 
-__all__ = ["SB3Agent", "convert_sb3_model"]
+__all__ = ["TRAIN_RESULT_FILE", "SB3Agent", "convert_sb3_model", "read_training"]
+
+TRAIN_RESULT_FILE = "train_result.json"
+"""The training summary ``train_sb3`` and ``train_reference`` write next to the policy they export."""
+
+_MAX_TRAIN_RESULT = 16 << 20  # bytes: a summary larger than this is not read
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(f"{name} is not JSON (a non-finite number)")
+
+
+def _malformed(path: Path, problem: str) -> None:
+    warnings.warn(f"{path}: {problem}; the policy's training cost is unknown (ignoring the file)", stacklevel=3)
+
+
+def read_training(folder: str | Path) -> dict[str, Any] | None:
+    """The training cost in a policy's ``train_result.json`` (in ``folder``): ``{"train_env_steps": int | None,
+    "train_seconds": float | None}``, or None when there is no such file.
+
+    ``train_env_steps`` is the file's ``train_env_steps``, else its ``config.total_timesteps``; ``train_seconds``
+    its ``train_seconds``; a value the file does not hold is None. The file is untrusted JSON: one that cannot be
+    read, is not a JSON object, or holds a value of the wrong type (steps: an integer >= 0; seconds: a finite
+    number >= 0) is ignored with a warning (None)."""
+    path = Path(folder) / TRAIN_RESULT_FILE
+    if not path.is_file():
+        return None
+    try:
+        if path.stat().st_size > _MAX_TRAIN_RESULT:
+            _malformed(path, f"larger than {_MAX_TRAIN_RESULT} bytes")
+            return None
+        data = json.loads(path.read_text(encoding="utf-8"), parse_constant=_reject_constant)
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        _malformed(path, f"unreadable ({error})")
+        return None
+    if not isinstance(data, dict):
+        _malformed(path, f"expected a JSON object, got {type(data).__name__}")
+        return None
+    steps, source = data.get("train_env_steps"), "train_env_steps"
+    if steps is None:
+        config = data.get("config")
+        if config is not None and not isinstance(config, dict):
+            _malformed(path, f"config: expected an object, got {type(config).__name__}")
+            return None
+        steps, source = (config or {}).get("total_timesteps"), "config.total_timesteps"
+    if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps < 0):
+        _malformed(path, f"{source}: expected an integer >= 0, got {steps!r}")
+        return None
+    seconds = data.get("train_seconds")
+    if seconds is not None and (not isinstance(seconds, (int, float)) or isinstance(seconds, bool)
+                                or not math.isfinite(seconds) or seconds < 0):
+        _malformed(path, f"train_seconds: expected a finite number >= 0, got {seconds!r}")
+        return None
+    return {"train_env_steps": steps, "train_seconds": None if seconds is None else float(seconds)}
 
 
 def convert_sb3_model(path: str | Path, out: str | Path, vecnormalize: str | Path | None = None,
@@ -67,11 +123,18 @@ class SB3Agent:
             before the normalisation; None: the observation as it is.
         seed: seeds the sampling of stochastic actions (``deterministic=False``) from a generator of the
             agent's own, so a seeded evaluation repeats and different seeds differ (None: torch's global one).
+        training: what training the policy cost, as :func:`read_training` reads it (None: unknown).
     """
+
+    training: dict[str, Any] | None
+    """The policy's training cost, ``{"train_env_steps": int | None, "train_seconds": float | None}`` from the
+    ``train_result.json`` beside it (:func:`read_training`; :meth:`load` reads it), or None when there is none
+    (or it was malformed). Run records report it as their ``compute``."""
 
     def __init__(self, model: Any, obs_rms: Any = None, clip_obs: float = 10.0, epsilon: float = 1e-8,
                  deterministic: bool = True, algorithm: str | None = None, *,
-                 angle_dims: Sequence[int] | None = None, seed: int | None = None) -> None:
+                 angle_dims: Sequence[int] | None = None, seed: int | None = None,
+                 training: dict[str, Any] | None = None) -> None:
         self.model = model
         self.obs_rms = obs_rms
         self.clip_obs = clip_obs
@@ -80,6 +143,7 @@ class SB3Agent:
         if algorithm is None and isinstance(model, BaseAlgorithm):
             algorithm = type(model).__name__
         self.algorithm = None if algorithm is None else str(algorithm).upper()
+        self.training = training
         self.observation_space = getattr(model, "observation_space", None)
         self.action_space = getattr(model, "action_space", None)
         self.angle_dims = None
@@ -95,7 +159,8 @@ class SB3Agent:
     def load(cls, path: str | Path, algo: str | None = None, vecnormalize: str | Path | None = None,
              device: str = "cpu", deterministic: bool = True, *, trust_pickle: bool = False,
              seed: int | None = None) -> SB3Agent:
-        """Load a policy and, if given or found next to it, its VecNormalize statistics.
+        """Load a policy and, if given or found next to it, its VecNormalize statistics and its training cost
+        (:attr:`training`, from the ``train_result.json`` in its folder).
 
         Args:
             path: a pickle-free export (a folder with ``policy.json``, or that file), or — only with
@@ -150,8 +215,9 @@ class SB3Agent:
             obs_rms, clip_obs, epsilon = load_statistics(stats_path, model.observation_space.shape)
         elif stats_path is not None:
             obs_rms, clip_obs, epsilon = load_pickled_statistics(stats_path)
+        folder = path if path.is_dir() else path.parent
         return cls(model, obs_rms, clip_obs, epsilon, deterministic, algorithm=algorithm, angle_dims=angle_dims,
-                   seed=seed)
+                   seed=seed, training=read_training(folder))
 
     def normalize(self, observation: np.ndarray) -> np.ndarray:
         """The observation as the policy saw it in training: its angle features, if any, then VecNormalize's

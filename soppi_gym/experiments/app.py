@@ -4,7 +4,14 @@
 The config is the app's (``soppi_gym/hydra_configs/config.yaml``): ``agent`` (``name``, ``label`` and the
 planner's hyperparameters, ``null`` meaning the env's tuned value or the planner's default), ``env``
 (``name``, ``id``, ``kwargs``, ``metrics``, ``cost``: the planning cost, null for the task's own; see
-:func:`build_cost`), ``seed``, ``episode_steps``, ``overwrite``, ``progress``.
+:func:`build_cost`), ``agents`` (per-agent settings, merged into the chosen agent:
+:func:`~soppi_gym.experiments.overrides.merge_agent_options`), ``seed``, ``episode_steps``, ``overwrite``,
+``progress``.
+
+Importing this module registers the app's resolvers (``${soppi_asset:…}``, and ``${soppi_run_dir:…}`` /
+``${soppi_sweep_subdir:…}`` through :mod:`~soppi_gym.experiments.identity`) and its stored configs: every
+registered Gymnasium id as an ``env`` choice (:func:`~soppi_gym.experiments.env_ids.register_env_ids`) and the
+open ``agents`` mapping (:func:`~soppi_gym.experiments.overrides.register_agent_options`).
 """
 
 from __future__ import annotations
@@ -29,9 +36,11 @@ import soppi_gym  # registers the envs
 from soppi_gym.agents import AGENTS
 from soppi_gym.agents.sb3 import SB3Agent
 from soppi_gym.core import PlannerConfig
+from soppi_gym.experiments.env_ids import register_env_ids
 from soppi_gym.experiments.identity import code_version, identity_hash, run_identity, select_run_dir, tag_nonfinite
 from soppi_gym.experiments.metrics import cartpole_metrics
 from soppi_gym.experiments.obstacle_metrics import obstacle_task_metrics
+from soppi_gym.experiments.overrides import merge_agent_options, register_agent_options
 from soppi_gym.experiments.push_metrics import distance_errors, push_metrics
 from soppi_gym.experiments.results import RESULT_FILE, SCHEMA_VERSION, RecordError, load_result, write_result
 from soppi_gym.experiments.runner import EpisodeResult, run_episode
@@ -46,6 +55,7 @@ __all__ = [
     "build_agent",
     "build_cost",
     "check_untrusted_env_config",
+    "compute_fields",
     "execute_run",
     "make_env",
     "resolved_planner_config",
@@ -61,11 +71,14 @@ ASSETS = Path(soppi_gym.__file__).resolve().parent / "assets"
 def _asset_path(relative: str) -> str:
     path = ASSETS / relative
     if not path.exists():
-        raise ValueError(f"${{soppi_asset:{relative}}}: {path} is not in the package")
+        raise ValueError(f"${{soppi_asset:{relative}}}: {path} is not in the package (this install ships no such "
+                         "file: name your own instead, e.g. agents.sb3.path=<export folder> for an SB3 policy)")
     return str(path)
 
 
 OmegaConf.register_new_resolver("soppi_asset", _asset_path, replace=True)  # ${soppi_asset:reference/...}
+register_env_ids()  # env=<Gymnasium id>
+register_agent_options()  # agents.<name>.<key>=value
 
 DISPLAY_NAMES = {"mppi": "MPPI", "soppi": "SOPPI", "posterior_soppi": "Posterior SOPPI (ext.)",
                  "stein_mpc": "Stein MPC", "svg_mppi": "SVG-MPPI", "sb3": "SB3"}
@@ -161,6 +174,10 @@ def build_agent(agent_config: Mapping[str, Any], env: Any, cost: Any = None) -> 
         unknown = sorted(set(agent_config) - {*_NOT_HYPERPARAMETERS, *_SB3_KEYS})
         if unknown:
             raise ValueError(f"unknown key(s) {unknown} for agent sb3; valid: {sorted(_SB3_KEYS)}")
+        if agent_config.get("path") in (None, "", "???"):
+            raise ValueError("agent sb3 needs its policy: agents.sb3.path=<a pickle-free export folder (train_sb3's "
+                             "run folder)> (agent.path= when sb3 is the only agent), or an SB3 .zip with "
+                             "trust_pickle=true")
         return SB3Agent.load(agent_config["path"], algo=agent_config.get("algo"),
                              vecnormalize=agent_config.get("vecnormalize"),
                              device=agent_config.get("device") or "cpu",
@@ -386,10 +403,30 @@ def resolved_planner_config(agent: Any) -> dict[str, Any] | None:
     return values
 
 
+def compute_fields(agent: Any) -> dict[str, Any]:
+    """The record's ``compute``: what the agent cost to make and what it costs per control step.
+
+    ``train_env_steps`` and ``train_seconds``: the env steps and seconds of the agent's training (a planner: 0 and
+    0.0; an SB3 policy: :attr:`~soppi_gym.agents.sb3.SB3Agent.training`, read from its export's
+    ``train_result.json``, None where that file does not say); ``model_steps_per_control_step``: the model steps
+    one control step rolls out (a planner: K·H, its ``num_samples`` × ``horizon`` as it uses them; an SB3
+    policy: 0; None for an agent of neither kind)."""
+    if isinstance(agent, SB3Agent):
+        training = agent.training or {}
+        return {"train_env_steps": training.get("train_env_steps"), "train_seconds": training.get("train_seconds"),
+                "model_steps_per_control_step": 0}
+    config = getattr(agent, "config", None)
+    samples, horizon = getattr(config, "num_samples", None), getattr(config, "horizon", None)
+    steps = int(samples) * int(horizon) if isinstance(samples, int) and isinstance(horizon, int) else None
+    return {"train_env_steps": 0, "train_seconds": 0.0, "model_steps_per_control_step": steps}
+
+
 def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
     """Run one experiment, or skip it when its record exists: the Hydra app's job.
 
-    The whole config is built first (env, agent, reference and weights files), so a bad path fails the run
+    ``cfg`` is the app's config; its per-agent settings (``agents.<agent.name>``) are merged into ``agent`` first
+    (:func:`~soppi_gym.experiments.overrides.merge_agent_options`), and the record holds the merged config. The
+    whole config is built first (env, agent, reference and weights files), so a bad path fails the run
     even when an old record exists. The run is then identified (:func:`~soppi_gym.experiments.identity.run_identity`
     and the resolved planner config): when ``output_dir`` holds a complete record of the same run and
     ``overwrite`` is false, nothing runs; a record of other settings is never reused, the run goes to
@@ -399,7 +436,7 @@ def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
     values are stored as ``"inf"``/``"-inf"``/``"nan"`` (never as ``null``, which means "the default").
     """
     output_dir = Path(output_dir)
-    config = _resolved(cfg)
+    config = _resolved(merge_agent_options(cfg))
     metric_name = _check_run_config(config)
     env_config, agent_config = config["env"], config["agent"]
     seed = int(config["seed"])
@@ -485,4 +522,5 @@ def _run(config: dict[str, Any], env: gym.Env, agent: Any, seed: int, metric_nam
         },
         "initial_state": episode.states[0],
         "first_actions": recorder.first_actions,
+        "compute": compute_fields(agent),
     }

@@ -31,6 +31,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 import soppi_gym
+from soppi_gym.experiments.overrides import job_folder_name, merge_agent_options
 from soppi_gym.experiments.results import RESULT_FILE, RecordError, load_record, to_jsonable
 
 __all__ = [
@@ -220,8 +221,11 @@ def select_run_dir(base: str | Path, identity: Mapping[str, Any], planner_config
 
 
 def _resolved_root(root: Any) -> dict[str, Any]:
-    return {k: OmegaConf.to_container(root[k], resolve=True) if OmegaConf.is_config(root[k]) else root[k]
-            for k in IDENTITY_KEYS if k in root}
+    # the identity keys of Hydra's config, the chosen agent's settings (agents.<name>) merged into agent, as the app
+    # merges them (another agent's settings are no part of this run)
+    merged = merge_agent_options(root)
+    return {k: OmegaConf.to_container(merged[k], resolve=True) if OmegaConf.is_config(merged[k]) else merged[k]
+            for k in IDENTITY_KEYS if k in merged}
 
 
 def _run_dir_resolver(base: str, *, _root_: Any) -> str:
@@ -230,8 +234,12 @@ def _run_dir_resolver(base: str, *, _root_: Any) -> str:
 
 
 def _sweep_subdir_resolver(subdir: str, *, _root_: Any) -> str:
-    # ${soppi_sweep_subdir:${hydra:job.override_dirname}}: a sweep job's folder under hydra.sweep.dir
+    # ${soppi_sweep_subdir:${hydra:job.override_dirname}}: a sweep job's folder under hydra.sweep.dir, named by its
+    # overrides as experiments.overrides.job_folder_name names them (Hydra's override_dirname, the argument, where
+    # the config has no overrides to name it by)
     sweep_dir = Path(str(_root_.hydra.sweep.dir))
+    if OmegaConf.select(_root_, "hydra.overrides.task", default=None) is not None:
+        subdir = job_folder_name(_root_)
     chosen = select_run_dir(sweep_dir / (subdir or "job"), run_identity(_resolved_root(_root_)))
     return str(chosen.relative_to(sweep_dir))
 

@@ -2,7 +2,8 @@
 
 A record is a JSON object checked by :class:`RunRecord`: ``"status": "complete"``, the agent's ``label``, the
 ``seed``, the resolved ``config`` (its ``agent`` and ``env``), the task's ``metrics`` and, when present, the
-per-step ``series``, ``dt``, ``initial_state``, ``first_actions``, ``planner_config`` and ``code`` (provenance).
+per-step ``series``, ``dt``, ``initial_state``, ``first_actions``, ``planner_config``, ``code`` (provenance) and
+``compute`` (what the agent cost: :data:`COMPUTE_FIELDS`; records of older runs have none).
 The app validates a record before it writes it (:func:`write_result`); the report and the sweep's skip
 decision validate it when they read it (:func:`load_result`). A file that fails is not a finished run: the
 sweep redoes it and the report skips it, naming the file and the field (:class:`RecordError`).
@@ -25,6 +26,7 @@ from typing import Any
 from soppi_gym.core.files import write_atomically
 
 __all__ = [
+    "COMPUTE_FIELDS",
     "NEVER_METRICS",
     "NONNEGATIVE_METRICS",
     "RESULT_FILE",
@@ -61,6 +63,11 @@ NONNEGATIVE_METRICS = frozenset({
 })
 """Metrics that are errors, times or counts: a negative value is a damaged record. Metrics named in neither
 set must still be finite numbers."""
+
+COMPUTE_FIELDS = ("train_env_steps", "train_seconds", "model_steps_per_control_step")
+"""The keys of a record's ``compute``: the env steps and seconds of the agent's training (planners: 0 and 0.0; an SB3
+policy: from its ``train_result.json``, null when unknown) and the model steps of one control step (planners:
+K·H; SB3: 0), each a number >= 0 or null (the steps integers)."""
 
 _SERIES_PER_STEP = ("t", "action", "cost", "planner_ms")  # one entry per env step, like "state"
 
@@ -140,6 +147,22 @@ def _check_first_actions(value: Any, path: Any) -> dict[str, Any]:
     return value
 
 
+def _check_compute(value: Any, path: Any) -> dict[str, Any] | None:
+    if value is None:
+        return None
+    if not isinstance(value, dict) or set(value) != set(COMPUTE_FIELDS):
+        raise RecordError(path, "compute", f"expected an object with exactly {list(COMPUTE_FIELDS)}, got {value!r}")
+    for name, entry in value.items():
+        if entry is None:
+            continue
+        integer = name != "train_seconds"
+        if (not _is_finite_number(entry) or entry < 0
+                or (integer and not isinstance(entry, int))):
+            kind = "an integer" if integer else "a finite number"
+            raise RecordError(path, f"compute.{name}", f"expected {kind} >= 0 or null, got {entry!r}")
+    return value
+
+
 def _check_series(series: Any, path: Any) -> dict[str, Any]:
     if not isinstance(series, dict):
         raise RecordError(path, "series", f"expected an object of per-step lists, got {type(series).__name__}")
@@ -191,6 +214,8 @@ class RunRecord:
     """A short hash of ``identity``."""
     wall_seconds: float | None = None
     """Wall-clock seconds of the episode."""
+    compute: dict[str, Any] | None = None
+    """What the agent cost (:data:`COMPUTE_FIELDS`); None in records of older runs."""
     status: str = "complete"
     """Always ``"complete"``: a run writes its record only when it finished."""
     schema_version: int = SCHEMA_VERSION
@@ -253,6 +278,7 @@ class RunRecord:
         wall = data.get("wall_seconds")
         if wall is not None and (not _is_finite_number(wall) or wall < 0):
             raise RecordError(path, "wall_seconds", f"expected a finite number >= 0, got {wall!r}")
+        compute = _check_compute(data.get("compute"), path)
         unknown = sorted(set(data) - known)
         if unknown:
             raise RecordError(path, unknown[0], f"not a field of the run record (fields: {sorted(known)})")
@@ -260,7 +286,7 @@ class RunRecord:
                    dt=None if dt is None else float(dt), series=series, initial_state=initial_state,
                    first_actions=first_actions, planner_config=data.get("planner_config"), code=code,
                    identity=data.get("identity"), identity_hash=data.get("identity_hash"),
-                   wall_seconds=None if wall is None else float(wall))
+                   wall_seconds=None if wall is None else float(wall), compute=compute)
 
     def as_dict(self) -> dict[str, Any]:
         """The record as a plain dict (what ``result.json`` holds)."""

@@ -2,11 +2,15 @@
 # Groups: agent/ (the controller; null values are the task's tuned value or the planner's default, both
 # resolved in Python: soppi_gym/envs/defaults/<task>.py), env/ (the task), hyperparams/<agent>/<env> (per-env
 # settings that are not planner tuning, picked from the two choices: the SB3 row's shipped policy),
-# experiment/ (whole sweeps).
+# experiment/ (whole sweeps). env= also takes a registered Gymnasium id (env=Hopper-v5, env=Reacher-v5:
+# soppi_gym/experiments/env_ids.py).
 defaults:
   - agent: soppi
   - env: cartpole_swingup
   - optional hyperparams@agent: ${agent}/${env}
+  # agents: {} — settings of one agent only, agents.<agent.name>.<key>=value (e.g. agents.sb3.path=<export folder>),
+  # merged into agent when that agent runs, so planners and SB3 share a sweep (soppi_gym/experiments/overrides.py)
+  - agent_options        # stored by soppi_gym.experiments.overrides.register_agent_options (importing the app)
   - _self_
 
 seed: 0                 # seeds the env reset and the agent's random generator
