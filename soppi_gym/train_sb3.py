@@ -21,8 +21,9 @@ Writes into the run folder (``logs/train_sb3/<algo>/<env>_<seed>/``):
   the evaluation env's Monitor CSV), ``tensorboard/`` (SB3's TensorBoard logs);
 - ``learning_curve.csv``: per evaluation, the env steps, wall seconds since the start and mean return
   (:mod:`soppi_gym.experiments.learning_curves` draws it);
-- ``train_result.json``: the config, the resolved hyperparameters and their source, the training env steps
-  and seconds, every evaluation, and the mean return of ``final_eval_episodes`` episodes of the exported policy.
+- ``train_result.json``: the config, the resolved hyperparameters and their source, the training env steps,
+  wall-clock seconds and CPU seconds of this process (the wall clock grows on a shared machine), every
+  evaluation, and the mean return of ``final_eval_episodes`` episodes of the exported policy.
 """
 
 from __future__ import annotations
@@ -199,7 +200,7 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     if normalize is not None:
         venv = VecNormalize(venv, **normalize)
     callbacks: list[BaseCallback] = []
-    started = time.time()
+    started, cpu_started = time.time(), time.process_time()
     log = None
     if config.get("eval_freq"):
         eval_env = make_vec_env(env_config["id"], n_envs=1, seed=seed + 10_000, env_kwargs=env_kwargs,
@@ -222,7 +223,7 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
                       **algo_kwargs)
     model.learn(total_timesteps=entry["n_timesteps"], callback=CallbackList(callbacks),
                 progress_bar=bool(config.get("progress", True)), tb_log_name=algo)
-    seconds = time.time() - started
+    seconds, cpu_seconds = time.time() - started, time.process_time() - cpu_started
     model_path = output_dir / "model.zip"
     model.save(model_path)
     if normalize is not None:
@@ -239,6 +240,7 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     venv.close()
     summary = {"config": config, "hyperparameters": entry, "source": entry.get("source"),
                "train_env_steps": int(model.num_timesteps), "train_seconds": seconds,
+               "train_cpu_seconds": cpu_seconds,
                "policy": str(output_dir), "best_policy": str(output_dir / "best") if log and log.rows else None,
                "model": str(model_path), "evaluations": log.rows if log else [],
                "eval_mean_return": float(np.mean(returns)) if returns else None,

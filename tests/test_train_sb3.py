@@ -37,7 +37,7 @@ def trained(tmp_path_factory):
 
 def test_training_writes_rl_zoo_style_outputs(trained):
     summary, out = trained
-    assert summary["train_env_steps"] == 400 and summary["train_seconds"] > 0
+    assert summary["train_env_steps"] == 400 and summary["train_seconds"] > 0 and summary["train_cpu_seconds"] > 0
     assert "rl-zoo3" in summary["source"]  # the entry's stated source
     for name in ("policy.json", "policy.pt", "vecnormalize.npz", "model.zip", "model_vecnormalize.pkl",
                  "best/policy.json", "eval/evaluations.npz", "learning_curve.csv", "train_result.json"):
