@@ -81,6 +81,7 @@ nav:
       - Point mass and obstacle: tasks/point_mass_obstacle.md
   - Experiments app: experiments.md
   - SB3 baselines: sb3.md
+  - Videos: videos.md
   - Tuning: tuning.md
   - Speed: speed.md
   - Security: security.md
