@@ -145,6 +145,17 @@ def test_unknown_names_get_one_line_that_names_the_closest(args, message, monkey
     assert not list(tmp_path.iterdir())  # nothing ran, nothing was written
 
 
+def test_a_shipped_file_that_is_not_there_is_one_line_too(monkeypatch, capsys, tmp_path):
+    """The old code: OmegaConf's traceback from resolving the run folder (a policy this install does not ship)."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit):
+        _main(monkeypatch, "agent=sb3", "agents.sb3.path=${soppi_asset:sb3/no_such_policy}")
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert "soppi-gym: error: agent.path (agent=sb3): ${soppi_asset:sb3/no_such_policy}: " in err
+    assert "is not in the package" in err and "agents.sb3.path=<export folder>" in err
+
+
 def test_the_console_entry_point_exits_with_one_line(tmp_path):
     result = subprocess.run([sys.executable, "-m", "soppi_gym", "-m", "agent=mppi,soppi,sb3", "agent.horizn=30"],
                             cwd=tmp_path, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True,

@@ -39,6 +39,7 @@ from hydra.core.object_type import ObjectType
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override
 from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import InterpolationResolutionError
 
 from soppi_gym.agents import AGENTS
 from soppi_gym.agents.sb3_files import POLICY_FILE, SB3_ALGORITHMS, algorithm_from_zip
@@ -355,8 +356,9 @@ def check_overrides(overrides: Sequence[str], config_name: str = "config", confi
 
     Every config-group choice must exist (every value of a sweep, e.g. ``agent=mppi,soppi,sb3``); every key
     override (``key=value``, ``~key``; not ``+key=``, which adds one) must be a key of the config composed for every
-    combination of the swept choices; every ``agents.<name>.<key>`` must name an agent and a key of its config.
-    Keys under ``hydra.`` and anything this check cannot compose are left to Hydra.
+    combination of the swept choices; every ``agents.<name>.<key>`` must name an agent and a key of its config;
+    the agent and env of each combination must resolve (a file ``${soppi_asset:…}`` names must ship). Keys under
+    ``hydra.`` and anything this check cannot compose are left to Hydra.
 
     Raises:
         OverrideError: one line naming the override and the closest valid names.
@@ -432,6 +434,36 @@ def _check(checker: _Checker, parsed: list[Override]) -> None:
         hints = [_key_hint(cfg, key) for _, cfg in missing]
         raise OverrideError(f"unknown key {key!r}{where}: "
                             f"{next((h for h in hints if h.startswith('did you mean')), hints[0])}")
+    settings = [line for o in keys if (line := _first_line(o)) is not None]
+    for lines in combinations:
+        _check_resolves(checker.compose([*lines, *settings]), lines)
+
+
+def _first_line(override: Override) -> str | None:
+    # a key override with a sweep's first value (None: a sweep of no listed values, an interval)
+    if not override.is_sweep_override():
+        return override.input_line
+    values = _values(override, [])
+    if not values:
+        return None
+    head = override.input_line.partition("=")[0]
+    return f"{head}={values[0]}"
+
+
+def _check_resolves(cfg: DictConfig | None, lines: list[str]) -> None:
+    # the agent and env a run would get resolve (a shipped file named by ${soppi_asset:...} may be missing)
+    if cfg is None or not isinstance(cfg.get("agent"), DictConfig):
+        return
+    merged = merge_agent_options(cfg)
+    for key in ("agent", "env"):
+        try:
+            OmegaConf.to_container(merged[key], resolve=True)
+        except InterpolationResolutionError as error:
+            # a resolver's ValueError (OmegaConf's message: "ValueError raised while resolving interpolation: ...")
+            head, _, message = str(error).splitlines()[0].partition("ValueError raised while resolving interpolation: ")
+            if head or not message or "HydraConfig was not set" in message:
+                return  # left to Hydra (or to the run, where the app reports it)
+            raise OverrideError(f"{error.full_key or key}{_describe(lines)}: {message}") from None
 
 
 def _check_agent_option(checker: _Checker, override: Override, lines: list[str]) -> None:
