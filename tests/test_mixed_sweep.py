@@ -20,6 +20,7 @@ from omegaconf import OmegaConf
 from stable_baselines3 import PPO
 
 from soppi_gym import __main__ as app_main
+from soppi_gym import tune
 from soppi_gym.agents.sb3_files import export_safe
 from soppi_gym.experiments.app import execute_run
 from soppi_gym.experiments.identity import run_identity
@@ -143,6 +144,15 @@ def test_unknown_names_get_one_line_that_names_the_closest(args, message, monkey
     err = capsys.readouterr().err
     assert err.startswith("soppi-gym: error: ") and err.count("\n") == 1 and message in err, err
     assert not list(tmp_path.iterdir())  # nothing ran, nothing was written
+
+
+def test_the_tuning_helper_checks_its_command_line_too(monkeypatch, capsys, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["soppi_gym.tune", "agent=mppi", "env=Reacher-v5", "agent.horizn=3"])
+    with pytest.raises(SystemExit) as exit_info:
+        tune.main()
+    assert exit_info.value.code == 2 and capsys.readouterr().err == (
+        "soppi-gym-tune: error: unknown key 'agent.horizn' (agent=mppi env=Reacher-v5): did you mean agent.horizon?\n")
 
 
 def test_a_shipped_file_that_is_not_there_is_one_line_too(monkeypatch, capsys, tmp_path):

@@ -264,28 +264,31 @@ def _keys(node: Any, prefix: str = "") -> list[str]:
 
 
 def _key_hint(cfg: DictConfig, key: str) -> str:
-    # the closest keys at the first missing level, then the closest dotted keys of the whole config
+    # the closest names at the first missing level that make a whole key (agent.horizn -> agent.horizon), else the
+    # closest names at that level (env.kwarg.x -> env.kwargs), else the closest dotted keys of the whole config
+    # other than the key's own parents (horizon -> agent.horizon)
     parts = key.split(".")
     node: Any = cfg
+    level: list[str] = []
+    whole: list[str] = []
+    prefix = ""
     for depth, part in enumerate(parts):
         child = _child(node, part)
         if child is None:
             prefix = ".".join(parts[:depth])
-            siblings = [str(k) for k in node] if isinstance(node, DictConfig) else []
-            if prefix == "" and "hydra" in siblings:
-                siblings.remove("hydra")
+            siblings = [str(k) for k in node if depth or k != "hydra"] if isinstance(node, DictConfig) else []
             level = [f"{prefix}.{s}" if prefix else s for s in closest(part, siblings)]
+            rest = ".".join(parts[depth + 1:])
+            whole = [name for name in (f"{n}.{rest}" if rest else n for n in level) if _exists(cfg, name)]
             break
         node = child
-    else:
-        level = []
-    names = level or closest(key, _keys(cfg))
+    names = whole or level or [n for n in closest(key, _keys(cfg)) if not key.startswith(f"{n}.")]
     if names:
         return f"did you mean {_either(names)}?"
-    parent = ".".join(parts[:-1])
-    container = _child_path(cfg, parent)
-    if isinstance(container, DictConfig) and len(container):
-        return f"no close name ({parent or 'top-level'} keys: {', '.join(map(str, container))})"
+    if not isinstance(node, DictConfig):
+        return f"no close name ({prefix} is a value, not a mapping)"
+    if len(node):
+        return f"no close name ({prefix or 'top-level'} keys: {', '.join(map(str, node))})"
     return "no close name"
 
 
@@ -407,7 +410,7 @@ def _check(checker: _Checker, parsed: list[Override]) -> None:
         key = override.key_or_group
         if override.is_add() or override.is_force_add() or any(key == a or key.startswith(f"{a}.") for a in added):
             continue
-        if key == AGENT_OPTIONS or key.startswith(f"{AGENT_OPTIONS}."):
+        if key.startswith(f"{AGENT_OPTIONS}.") and _has_options(checker.compose(combinations[0])):
             _check_agent_option(checker, override, combinations[0])
             continue
         composed = [(lines, cfg) for lines in combinations if (cfg := checker.compose(lines)) is not None]
@@ -464,6 +467,11 @@ def _check_resolves(cfg: DictConfig | None, lines: list[str]) -> None:
             if head or not message or "HydraConfig was not set" in message:
                 return  # left to Hydra (or to the run, where the app reports it)
             raise OverrideError(f"{error.full_key or key}{_describe(lines)}: {message}") from None
+
+
+def _has_options(cfg: DictConfig | None) -> bool:
+    # whether a config has the agents mapping (the app's does; one without it checks agents.* as any key)
+    return cfg is not None and AGENT_OPTIONS in list(cfg)
 
 
 def _check_agent_option(checker: _Checker, override: Override, lines: list[str]) -> None:
