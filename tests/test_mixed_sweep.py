@@ -132,6 +132,8 @@ def test_policy_names(policy, tmp_path):
     (["agents.mpi.horizon=3"], "agents.mpi names no agent: did you mean mppi?"),
     (["agents.stein_mpc_autograd.iterations=3"], "agent=stein_mpc_autograd is 'stein_mpc': use "
                                                  "agents.stein_mpc.iterations=..."),
+    (["-m", "agent=mppi,sb3", "env=hopper"], "agent.path (agent=sb3 env=hopper) has no value: give it with "
+                                             "agents.sb3.path=..."),
     (["hydra/launcher=jobli"], "unknown hydra/launcher 'jobli': did you mean joblib?"),
     (["+experiment=paper_cartpol"], "did you mean paper_cartpole"),
 ])

@@ -458,6 +458,12 @@ def _check_resolves(cfg: DictConfig | None, lines: list[str]) -> None:
     if cfg is None or not isinstance(cfg.get("agent"), DictConfig):
         return
     merged = merge_agent_options(cfg)
+    name = merged.agent.get("name")
+    for field in merged.agent:
+        if OmegaConf.is_missing(merged.agent, field):  # ??? in the agent's config: a value it cannot run without
+            raise OverrideError(f"agent.{field}{_describe(lines)} has no value: give it with "
+                                f"{AGENT_OPTIONS}.{name}.{field}=... (or agent.{field}=... where {name} is the only "
+                                "agent)")
     for key in ("agent", "env"):
         try:
             OmegaConf.to_container(merged[key], resolve=True)
