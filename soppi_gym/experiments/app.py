@@ -31,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
+from stable_baselines3.common.logger import configure as configure_logger
 
 import soppi_gym  # registers the envs
 from soppi_gym.agents import AGENTS
@@ -48,6 +49,8 @@ from soppi_gym.experiments.walker_metrics import torso_heights, walker_metrics
 
 __all__ = [
     "DISPLAY_NAMES",
+    "LOGGER_FORMATS",
+    "LOG_DIR",
     "SCALAR_DIAGNOSTICS",
     "TASK_METRICS",
     "RunOutcome",
@@ -57,6 +60,7 @@ __all__ = [
     "check_untrusted_env_config",
     "compute_fields",
     "execute_run",
+    "logger_formats",
     "make_env",
     "resolved_planner_config",
     "run_experiment",
@@ -182,7 +186,8 @@ def build_agent(agent_config: Mapping[str, Any], env: Any, cost: Any = None) -> 
                              vecnormalize=agent_config.get("vecnormalize"),
                              device=agent_config.get("device") or "cpu",
                              deterministic=bool(agent_config.get("deterministic", True)),
-                             trust_pickle=bool(agent_config.get("trust_pickle") or False))
+                             trust_pickle=bool(agent_config.get("trust_pickle") or False),
+                             seed=agent_config.get("seed"))
     fields = _planner_fields(name)
     agent_keywords = {k: agent_config[k] for k in _AGENT_KEYS if agent_config.get(k) is not None}
     hyperparameters = {k: v for k, v in agent_config.items()
@@ -379,10 +384,31 @@ def _check_run_config(config: Mapping[str, Any]) -> str:
     if episode_steps is not None and (not isinstance(episode_steps, int) or isinstance(episode_steps, bool)
                                       or episode_steps <= 0):
         raise ValueError(f"episode_steps must be a positive integer or null, got {episode_steps!r}")
+    logger_formats(config.get("logger"))
     metric_name = config["env"].get("metrics") or "return"
     if metric_name not in TASK_METRICS:
         raise ValueError(f"env.metrics must be one of {sorted(TASK_METRICS)}, got {metric_name!r}")
     return metric_name
+
+
+LOGGER_FORMATS = ("stdout", "csv", "tensorboard", "json", "log")
+"""The formats of the app's ``logger=`` (SB3's ``configure`` formats)."""
+
+
+def logger_formats(value: Any) -> list[str]:
+    """The SB3 logger formats ``logger=`` asks for: null or false for none, one format, a list
+    (``logger=[csv,tensorboard]`` on the command line) or a comma-separated string.
+
+    Raises:
+        ValueError: naming ``logger`` and the valid formats for anything else.
+    """
+    if value is None or value is False:
+        return []
+    names = value.split(",") if isinstance(value, str) else value
+    if not isinstance(names, (list, tuple)) or not names or any(n not in LOGGER_FORMATS for n in names):
+        raise ValueError(f"logger must be null or one or more of {list(LOGGER_FORMATS)} (e.g. logger=tensorboard or "
+                         f"logger=[csv,tensorboard]), got {value!r}")
+    return list(dict.fromkeys(names))
 
 
 def resolved_planner_config(agent: Any) -> dict[str, Any] | None:
@@ -459,7 +485,7 @@ def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
                     return RunOutcome(record, run_dir, skipped=True)
                 except RecordError as error:
                     log.warning("rerunning: %s", error)
-        record = _run(config, env, agent, seed, metric_name)
+        record = _run(config, env, agent, seed, metric_name, run_dir / LOG_DIR)
     finally:
         env.close()
     record.update(identity=identity, identity_hash=identity_hash(identity),
@@ -481,14 +507,38 @@ def run_experiment(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     return execute_run(cfg, output_dir).record
 
 
-def _run(config: dict[str, Any], env: gym.Env, agent: Any, seed: int, metric_name: str) -> dict[str, Any]:
+LOG_DIR = "logs"
+"""The folder of a run's SB3 logger files (``logger=``) inside its run folder."""
+
+
+def _run(config: dict[str, Any], env: gym.Env, agent: Any, seed: int, metric_name: str,
+         log_dir: Path | None = None) -> dict[str, Any]:
     # the episode and its record (without the identity)
     agent_config = config["agent"]
     label = agent_label(agent_config, agent)
     recorder = _RecordingAgent(agent, _FIRST_ACTION_STEPS)
+    formats = logger_formats(config.get("logger"))
+    logger = configure_logger(str(log_dir), formats) if formats and log_dir is not None else None
+    on_step = None
+    if logger is not None:
+        if callable(getattr(agent, "set_logger", None)):  # planners: λ, ESS, SVGD moves, plan ms
+            agent.set_logger(logger, dump_every_step=False)
+
+        def on_step(step: int, reward: float, plan_seconds: float) -> None:
+            logger.record("env/cost", -reward)  # the envs' reward is minus the task cost
+            logger.record("time/ms_per_step", plan_seconds * 1e3)
+            logger.dump(step)
+
     started = time.time()
-    episode = run_episode(recorder, env, max_steps=config.get("episode_steps"), seed=seed,
-                          progress=f"{label} seed={seed}" if config.get("progress", True) else False)
+    try:
+        episode = run_episode(recorder, env, max_steps=config.get("episode_steps"), seed=seed,
+                              progress=f"{label} seed={seed}" if config.get("progress", True) else False,
+                              on_step=on_step)
+    finally:
+        if logger is not None:
+            if callable(getattr(agent, "set_logger", None)):
+                agent.set_logger(None)
+            logger.close()
     metrics = TASK_METRICS[metric_name](episode, env)
     extra_series = {}
     if metric_name == "walker":  # the torso height above the terrain, for the report's figure

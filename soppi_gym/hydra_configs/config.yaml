@@ -18,6 +18,9 @@ episode_steps: null     # stop after this many env steps (null: the env's own ep
 name: default           # the sweep's folder: multirun/<name>/
 overwrite: false        # rerun (and replace the record) even when the folder holds this run's result.json
 progress: true          # progress bar of the episode
+logger: null            # SB3 logger of each step into <run folder>/logs/: stdout, csv, tensorboard, json, log, or a
+                        # list (logger=[csv,tensorboard]): env/cost, time/ms_per_step, plan/ms, plan/temperature,
+                        # plan/ess and SOPPI's plan/driving_step, plan/repulsive_step, plan/move (not part of the run's identity)
 gradient_iterations: null  # iterations per step of the gradient baselines (*_autograd; null: their default, 100)
 gradient_noise: 1.0     # std of the Gaussian noise the *_noisy agents add to every gradient (the paper's noisy trials)
 objective: null         # a metric name: each job returns it as a float (for hydra/sweeper=optuna)
@@ -44,4 +47,4 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [name, overwrite, progress, experiment, hydra/launcher, hydra.launcher.n_jobs]
+        exclude_keys: [name, overwrite, progress, logger, experiment, hydra/launcher, hydra.launcher.n_jobs]

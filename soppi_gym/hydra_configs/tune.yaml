@@ -6,6 +6,7 @@ defaults:
   - agent: mppi
   - env: cartpole_swingup
   - optional hyperparams@agent: ${agent}/${env}
+  - agent_options        # agents.<agent.name>.<key>=value, as in the app (soppi_gym/experiments/overrides.py)
   - _self_
 
 budget: 20              # trials; each runs one episode per tuning seed (the budget: budget × seeds × episode_steps)
