@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# "Does SOPPI beat MPPI?" (results/soppi_verdict/README.md): every command behind its tables, in order.
+#   bash results/soppi_verdict/run.sh            # everything (~35 CPU-minutes, one process at a time)
+#   bash results/soppi_verdict/run.sh scaled     # one part: move | cartpole_8s | scaled | push | tables
+# The new runs go to $RUNS (default /work/runs/verdict, outside the repository: run records are not committed);
+# the app skips finished runs, so a rerun resumes. Everything else on the page is read from committed reports
+# (results/*/report.md) and records (results/out_of_the_box/runs) by tables.py; the commands that made those are
+# in each folder's run.sh.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+export OMP_NUM_THREADS=1
+PY=${PY:-.venv/bin/python}
+RUNS=${RUNS:-/work/runs/verdict}
+OUT=results/soppi_verdict
+RUN="nice -n 19 $PY"
+PART=${1:-all}
+want() { [[ $PART == all || $PART == "$1" ]]; }
+
+if want move; then
+  # SVGD's moves against σ and what the one-step score is made of: the real SOPPIAgent on the cart-pole,
+  # seeds 0-2, 150 steps, probes of the variants at K = 64 and 500 (~5 CPU-min)
+  $RUN $OUT/move_scale.py --out $RUNS/move_scale.json > /dev/null
+  $PY $OUT/move_scale.py --out $RUNS/move_scale.json --tables > $OUT/move_scale.md
+fi
+
+if want cartpole_8s; then
+  # 8-s cart-pole episodes, seeds 0-9, beside the committed particle_efficiency / soppi_investigation rows:
+  # MPPI at K = 64 with σ ∈ {1.5, 3, 5, 8} N (σ = 3 reproduces the committed MPPI K = 64 row bit for bit; the
+  # others give MPPI's σ a budget like the six SOPPI settings of soppi_investigation) and MPPI at K = 16384
+  # (43-44 ms per step in results/benchmarks, about SOPPI's at K = 64-100 and under half of it at K = 500)
+  c8=(hydra.sweep.dir=$RUNS/cartpole_8s episode_steps=400 progress=false 'seed=range(10)')
+  $RUN -m soppi_gym -m agent=mppi agent.num_samples=64 agent.noise_sigma=1.5,3.0,5.0,8.0 "${c8[@]}"
+  $RUN -m soppi_gym -m agent=mppi agent.num_samples=16384 "${c8[@]}"
+  $PY -m soppi_gym.report $RUNS/cartpole_8s --out $OUT/cartpole_8s --no-figures
+fi
+
+if want scaled; then
+  # SVGD moves scaled up to σ (ε = 50; α = 300, i.e. εα = 150), K = 64, 4-s episodes (200 steps, to fit the
+  # CPU budget), seeds 0-9, each SOPPI row paired with MPPI under the same update rule
+  sc=(hydra.sweep.dir=$RUNS/scaled episode_steps=200 progress=false agent.num_samples=64 'seed=range(10)')
+  $RUN -m soppi_gym -m agent=mppi agent.update=noise,samples "${sc[@]}"
+  $RUN -m soppi_gym -m agent=soppi agent.svgd_step_size=50.0 agent.update=noise,samples "${sc[@]}"
+  $RUN -m soppi_gym -m agent=soppi agent.likelihood_scale=300.0 agent.update=noise "${sc[@]}"
+  # (the report labels a row by the settings that tell it apart: the ε = 50 `samples` row is
+  # "SOPPI H=80, K=64, update=samples", the only SOPPI row with that rule)
+  $PY -m soppi_gym.report $RUNS/scaled --out $OUT/scaled --no-figures \
+    --compare "SOPPI H=80, K=64, update=noise, svgd_step_size=50.0" "MPPI H=80, K=64, update=noise" \
+    --compare "SOPPI H=80, K=64, update=samples" "MPPI H=80, K=64, update=samples" \
+    --compare "SOPPI H=80, K=64, update=noise, likelihood_scale=300.0" "MPPI H=80, K=64, update=noise" \
+    --compare "SOPPI H=80, K=64, update=samples" "SOPPI H=80, K=64, update=noise, svgd_step_size=50.0" \
+    --compare "MPPI H=80, K=64, update=noise" "MPPI H=80, K=64, update=samples"
+fi
+
+if want push; then
+  # the pushing task (Table II's setting): MPPI at K = 3000, about SOPPI K = 1000's time per step by the committed
+  # sweep's times (MPPI 23 ms at K = 1000 and 500 ms at K = 16000, linear in K; SOPPI 83 ms), 20 seeds
+  $RUN -m soppi_gym +experiment=paper_push agent=mppi agent.num_samples=3000 hydra.launcher.n_jobs=1 \
+    hydra.sweep.dir=$RUNS/push
+  $PY -m soppi_gym.report $RUNS/push --out $OUT/push --no-figures
+fi
+
+if want tables; then
+  $PY $OUT/tables.py > $OUT/tables.md
+fi
