@@ -21,6 +21,7 @@ from soppi_gym.agents import (
 from soppi_gym.core import MPPIConfig, PosteriorSOPPIConfig, SOPPIConfig
 from soppi_gym.envs import CartPoleSwingUpEnv, PlanningTask
 from soppi_gym.envs.wrappers import MujocoSimulator, PlannableEnv, make_plannable
+from soppi_gym.experiments.runner import evaluate_agent
 
 __all__ = [
     "AGENTS",
@@ -39,6 +40,7 @@ __all__ = [
     "SVGMPPIAgent",
     "SteinMPCAgent",
     "costs",
+    "evaluate_agent",
     "load_agent",
     "make_agent",
     "make_plannable",

@@ -363,3 +363,19 @@ def test_without_dump_every_step_the_caller_adds_values_and_dumps(tmp_path):
     agent.predict(observation)  # no logger: nothing is recorded
     with pytest.raises(ValueError, match="logger must be an SB3 logger"):
         agent.set_logger("tensorboard")
+
+
+# -- evaluate_agent: evaluate_policy with progress bars and seeded resets --------------------------------------
+def test_evaluate_agent_matches_the_episodes_and_shows_progress(capsys):
+    from soppi_gym import evaluate_agent
+
+    env = gym.make(CARTPOLE, episode_seconds=0.1)
+    agent = MPPIAgent(env, seed=0, **SMALL)
+    returns, lengths = evaluate_agent(agent, env, n_eval_episodes=2, return_episode_rewards=True)
+    assert lengths == [5, 5] and len(returns) == 2
+    agent.reset()  # the same plans' seeds again
+    mean, std = evaluate_agent(agent, env, n_eval_episodes=2, progress=False)
+    assert mean == pytest.approx(np.mean(returns)) and std == pytest.approx(np.std(returns))
+    assert "episodes" in capsys.readouterr().err  # the progress bar of the first call
+    with pytest.raises(ValueError, match="n_eval_episodes"):
+        evaluate_agent(agent, env, n_eval_episodes=0)

@@ -12,7 +12,7 @@ from tqdm.auto import tqdm
 
 from soppi_gym.envs.wrappers import planning_state_reader
 
-__all__ = ["EpisodeResult", "run_episode"]
+__all__ = ["EpisodeResult", "evaluate_agent", "run_episode"]
 
 
 @dataclass
@@ -100,3 +100,35 @@ def run_episode(
     bar.close()
     return EpisodeResult(np.array(states), np.array(actions), np.array(rewards), np.array(seconds), dt,
                          {key: np.array(values) for key, values in extras.items()}, bool(terminated))
+
+
+def evaluate_agent(
+    agent: Any,
+    env: Any,
+    n_eval_episodes: int = 10,
+    seed: int | None = 0,
+    max_steps: int | None = None,
+    progress: bool = True,
+    return_episode_rewards: bool = False,
+) -> tuple[float, float] | tuple[list[float], list[int]]:
+    """SB3's ``evaluate_policy`` for any agent with ``predict`` (a planner or an SB3 policy), with progress bars
+    (episodes, and the steps of the current one) and seeded resets: episode ``i`` starts from
+    ``env.reset(seed=seed + i)`` (``seed=None``: unseeded).
+
+    Returns:
+        ``(mean_return, std_return)``, or with ``return_episode_rewards`` the lists of returns and lengths, as SB3.
+
+    Raises:
+        ValueError: naming ``n_eval_episodes`` when it is not a positive integer.
+    """
+    if isinstance(n_eval_episodes, bool) or not isinstance(n_eval_episodes, int) or n_eval_episodes <= 0:
+        raise ValueError(f"n_eval_episodes must be a positive integer, got {n_eval_episodes!r}")
+    returns, lengths = [], []
+    for i in tqdm(range(n_eval_episodes), desc="episodes", disable=not progress):
+        episode = run_episode(agent, env, max_steps=max_steps, seed=None if seed is None else seed + i,
+                              progress=f"episode {i}" if progress else False)
+        returns.append(episode.total_reward)
+        lengths.append(len(episode.actions))
+    if return_episode_rewards:
+        return returns, lengths
+    return float(np.mean(returns)), float(np.std(returns))
