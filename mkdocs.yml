@@ -88,6 +88,7 @@ nav:
   - Tests: tests.md
   - Measured results:
       - Overview: measured.md
+      - Does SOPPI beat MPPI?: results/soppi_verdict/README.md
       - Table I (cart-pole): results/paper_cartpole/README.md
       - Particle efficiency: results/particle_efficiency/README.md
       - Update rules: results/update_rules/README.md
@@ -100,6 +101,7 @@ nav:
       - Pushing (Table II): results/paper_push/README.md
       - Experiments app plugins: results/experiments_app/README.md
       - Generated reports:
+          - Does SOPPI beat MPPI? (tables): results/soppi_verdict/tables.md
           - Table I: results/paper_cartpole/report.md
           - Particle efficiency: results/particle_efficiency/report.md
           - Update rules: results/update_rules/report.md
