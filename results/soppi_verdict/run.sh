@@ -2,7 +2,7 @@
 # "Does SOPPI beat MPPI?" (results/soppi_verdict/README.md): every command behind its tables, in order.
 #   bash results/soppi_verdict/run.sh            # everything (~35 CPU-minutes, one process at a time)
 #   bash results/soppi_verdict/run.sh scaled     # one part: move | cartpole_8s | scaled | push | tables
-# The new runs go to $RUNS (default /work/runs/verdict, outside the repository: run records are not committed);
+# The new runs go to $RUNS (default results/soppi_verdict/runs, git-ignored: run records are not committed);
 # the app skips finished runs, so a rerun resumes. Everything else on the page is read from committed reports
 # (results/*/report.md) and records (results/out_of_the_box/runs) by tables.py; the commands that made those are
 # in each folder's run.sh.
@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 PY=${PY:-.venv/bin/python}
-RUNS=${RUNS:-/work/runs/verdict}
+RUNS=${RUNS:-results/soppi_verdict/runs}
 OUT=results/soppi_verdict
 RUN="nice -n 19 $PY"
 PART=${1:-all}
