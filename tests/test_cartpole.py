@@ -156,3 +156,17 @@ def test_cartpole_state_is_cloneable():
     np.testing.assert_array_equal(env.step(np.array([3.0], dtype=np.float32))[0], first)
     with pytest.raises(ValueError, match="4 finite numbers"):
         env.set_state([0.0, 1.0])
+
+
+def test_reset_noise_gives_seeded_starts_and_defaults_to_the_papers():
+    plain = gym.make("soppi_gym/CartPoleSwingUp-v0")
+    assert np.array_equal(plain.reset(seed=1)[0], [0.0, 0.0, math.pi, 0.0])
+    noisy = gym.make("soppi_gym/CartPoleSwingUp-v0", reset_noise_scale=0.05)
+    first, again, other = (noisy.reset(seed=s)[0] for s in (1, 1, 2))
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
+    assert np.all(np.abs(first - [0.0, 0.0, math.pi, 0.0]) <= 0.05) and not np.array_equal(first, plain.reset()[0])
+    assert np.array_equal(noisy.reset(options={"state": [0, 0, 1, 0]})[0], [0, 0, 1, 0])  # a given state is exact
+    for bad in (-0.1, float("nan"), True, "0.1"):
+        with pytest.raises(ValueError, match="reset_noise_scale"):
+            gym.make("soppi_gym/CartPoleSwingUp-v0", reset_noise_scale=bad)

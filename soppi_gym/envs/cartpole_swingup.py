@@ -50,6 +50,8 @@ class CartPoleSwingUpEnv(gym.Env):
             (also with another ``dt``). The registered env's ``TimeLimit`` is 500 steps (the default 10 s at
             dt = 0.02 s, ``spec.max_episode_steps``): a longer episode also needs
             ``gym.make(..., max_episode_steps=n)``.
+        reset_noise_scale: each entry of the start state gets uniform noise in ±this from the env's seeded
+            generator (Gymnasium's MuJoCo convention), so seeded resets differ; 0 (default) is the paper's start.
         width, height: the size of a rendered frame in pixels (default 600 × 400; the track shows 6 m of x
             across the width whatever the size).
 
@@ -66,9 +68,14 @@ class CartPoleSwingUpEnv(gym.Env):
         episode_seconds: float = 10.0,
         width: int = 600,
         height: int = 400,
+        reset_noise_scale: float = 0.0,
     ) -> None:
         if not (isinstance(episode_seconds, (int, float)) and math.isfinite(episode_seconds) and episode_seconds > 0):
             raise ValueError(f"episode_seconds must be a finite number > 0, got {episode_seconds!r}")
+        if (isinstance(reset_noise_scale, bool) or not isinstance(reset_noise_scale, (int, float))
+                or not math.isfinite(reset_noise_scale) or reset_noise_scale < 0):
+            raise ValueError(f"reset_noise_scale must be a finite number >= 0, got {reset_noise_scale!r}")
+        self.reset_noise_scale = float(reset_noise_scale)
         for name, value in (("width", width), ("height", height)):
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or not 16 <= value <= 8192:
                 raise ValueError(f"{name} must be an integer number of pixels in [16, 8192], got {value!r}")
@@ -115,12 +122,17 @@ class CartPoleSwingUpEnv(gym.Env):
         self.state = state.copy()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Start at θ = π, x = 0 at rest (or at ``options["state"]``). Returns ``(obs, info)``."""
+        """Start at θ = π, x = 0 at rest, each entry plus uniform noise in ±``reset_noise_scale`` from the env's
+        seeded generator (none by default: the paper's start); or exactly at ``options["state"]``. Returns
+        ``(obs, info)``."""
         super().reset(seed=seed)
+        given = "state" in (options or {})
         start = (options or {}).get("state", (0.0, 0.0, math.pi, 0.0))
         state = real_array(start, "options['state']").reshape(-1)
         if state.shape != (4,) or not np.all(np.isfinite(state)):
             raise ValueError(f"options['state'] must be 4 finite numbers [x, x_dot, theta, theta_dot], got {start!r}")
+        if not given and self.reset_noise_scale > 0:
+            state = state + self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, size=4)
         self.state = state
         self._steps = 0
         return self.state.copy(), {}
