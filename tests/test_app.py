@@ -159,7 +159,7 @@ def test_sb3_model_trains_and_runs_through_the_same_runner(tmp_path):
     run = _cli(["agent=sb3", f"agent.path={model_dir}", "episode_steps=10", "progress=false"], tmp_path)
     assert run.returncode == 0, run.stderr[-3000:]  # the run folder's pickle-free export
     record = load_result(tmp_path / "logs" / "sb3" / "cartpole_swingup_0" / "result.json")
-    assert record["label"] == "SB3 PPO" and len(record["series"]["action"]) == 10
+    assert record["label"] == "SB3 PPO (sampled actions)" and len(record["series"]["action"]) == 10  # the task samples
 
     from soppi_gym.agents.sb3 import SB3Agent
     from soppi_gym.agents.sb3_files import load_pickled_statistics

@@ -71,7 +71,8 @@ def test_planners_and_sb3_share_one_sweep(policy, tmp_path, monkeypatch):
         assert "agents" not in record["config"]
         if record["agent"] == "sb3":
             assert record["config"]["agent"]["path"] == str(policy) and record["identity"]["files"]["path"]
-            assert record["label"] == "SB3 PPO" and len(record["series"]["action"]) == 3
+            # the cart-pole's sb3 settings sample the actions (hyperparams/sb3/cartpole_swingup.yaml)
+            assert record["label"] == "SB3 PPO (sampled actions)" and len(record["series"]["action"]) == 3
         else:
             assert "path" not in record["config"]["agent"] and "files" not in record["identity"]
             assert record["planner_config"]["num_samples"] == 8 and record["planner_config"]["horizon"] == 3

@@ -29,8 +29,7 @@ if want sweep; then
   # the same PPO policy, deterministic (ten identical episodes: the start is always the same)
   $PY -m soppi_gym -m agent=sb3 agents.sb3.deterministic=true 'agents.sb3.label="SB3 PPO (deterministic)"' "${common[@]}"
   # SAC, sampled actions
-  $PY -m soppi_gym -m agent=sb3 agents.sb3.path=logs/train_sb3/sac/cartpole_swingup_clip \
-    'agents.sb3.label="SB3 SAC (sampled actions)"' "${common[@]}"
+  $PY -m soppi_gym -m agent=sb3 agents.sb3.path=logs/train_sb3/sac/cartpole_swingup_clip "${common[@]}"
 fi
 
 if want report; then

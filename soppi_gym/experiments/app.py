@@ -267,12 +267,14 @@ def build_cost(spec: Any, env: Any) -> Any:
 
 def agent_label(agent_config: Mapping[str, Any], agent: Any) -> str:
     """The row name of a run in reports: ``agent.label`` if set, else e.g. ``"SOPPI H=80, K=500, update=noise"``
-    (the planner's actual H and K, its update rule or gradient mode, and the gradient noise if any)."""
+    (the planner's actual H and K, its update rule or gradient mode, and the gradient noise if any), or
+    ``"SB3 PPO"`` (``"SB3 PPO (sampled actions)"`` with ``deterministic: false``)."""
     if agent_config.get("label"):
         return str(agent_config["label"])
     name = agent_config["name"]
     if name == "sb3":
-        return f"SB3 {getattr(agent, 'algorithm', None) or type(agent.model).__name__}"
+        sampled = "" if getattr(agent, "deterministic", True) else " (sampled actions)"
+        return f"SB3 {getattr(agent, 'algorithm', None) or type(agent.model).__name__}{sampled}"
     config = agent.config
     parts = [f"H={config.horizon}", f"K={config.num_samples}"]
     if hasattr(config, "update"):

@@ -2,6 +2,5 @@
 # and its training cost are in its train_result.json) as the SB3 row: agent=sb3 alone, or beside the planners in
 # one sweep (python -m soppi_gym -m agent=mppi,soppi,sb3 'seed=range(10)'). Another policy: agents.sb3.path=<folder>.
 path: ${soppi_asset:sb3/cartpole_swingup}  # the pickle-free export folder (policy.json, policy.pt, vecnormalize.npz)
-label: SB3 PPO (sampled actions)  # the row's name in reports
-deterministic: false    # sample the policy's actions (seeded by seed): the start is always the same, so a deterministic
-                        # policy would give ten identical seeds
+deterministic: false    # sample the policy's actions (seeded by seed; the label says "sampled actions"): the start is
+                        # always the same, so a deterministic policy would give ten identical seeds
