@@ -138,3 +138,19 @@ def test_angle_features_wrapper():
     assert env.observation_space.shape == (5,) and env.observation_space.contains(obs)
     with pytest.raises(ValueError, match="angle_dims"):
         AngleFeatures(gym.make("soppi_gym/CartPoleSwingUp-v0"), [4])
+
+
+def test_the_app_runs_the_sb3_agent_as_configured(tmp_path):
+    """The old app passed deterministic=False to every predict, so agent.deterministic=true still sampled."""
+    from soppi_gym.experiments.app import run_experiment
+
+    def actions(*overrides):
+        with initialize_config_module("soppi_gym.hydra_configs", version_base="1.3"):
+            cfg = compose("config", overrides=["agent=sb3", "episode_steps=20", "progress=false", *overrides])
+        return np.array(run_experiment(cfg, tmp_path / "_".join(overrides))["series"]["action"])
+
+    deterministic = [actions("agent.deterministic=true", f"seed={s}") for s in (0, 1)]
+    np.testing.assert_array_equal(deterministic[0], deterministic[1])  # one start, one policy: one episode
+    sampled = [actions("agent.deterministic=false", f"seed={s}") for s in (0, 1, 0)]
+    assert not np.array_equal(sampled[0], sampled[1]) and not np.array_equal(sampled[0], deterministic[0])
+    np.testing.assert_array_equal(sampled[0], sampled[2])  # seeded

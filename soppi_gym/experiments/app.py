@@ -312,7 +312,9 @@ class _RecordingAgent:
     def last_diagnostics(self) -> Any:
         return getattr(self.agent, "last_diagnostics", None)
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool | None = None):
+        # None: the agent's own setting (the sb3 agent's `deterministic`), never an override of it
         result = self.agent.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
         if self.count in self.steps:
             record = _first_actions(self.agent)
