@@ -58,9 +58,11 @@ __all__ = ["ENV_WRAPPERS", "HYPERPARAMS_DIR", "LEARNING_CURVE_FILE", "hyperparam
 HYPERPARAMS_DIR = Path(__file__).parent / "hydra_configs" / "sb3_hyperparams"
 """The per-algorithm hyperparameter files (``<algo>.yaml``, one entry per env config name)."""
 
-ENV_WRAPPERS = {"angle_features": AngleFeatures}
+ENV_WRAPPERS = {"angle_features": AngleFeatures, "clip_reward": gym.wrappers.ClipReward}
 """The wrappers an entry's ``env_wrapper`` may name (an allow-list: nothing else is imported), with their
-argument: ``angle_features: [dims]``."""
+argument: ``angle_features: [dims]`` (θ as cos, sin: recorded in the export and applied when the policy runs) and
+``clip_reward: {min_reward: .., max_reward: ..}`` (Gymnasium's ``ClipReward``, training only: the Monitor CSVs,
+the evaluations and every metric see the env's own reward)."""
 
 LEARNING_CURVE_FILE = "learning_curve.csv"
 """Per evaluation: ``env_steps,wall_seconds,mean_return,mean_length``."""
@@ -128,13 +130,24 @@ def _resolve(config: Mapping[str, Any]) -> dict[str, Any]:
     return entry
 
 
-def _wrapper(entry: Mapping[str, Any]) -> tuple[Any, dict[str, Any] | None, list[int] | None]:
-    # (wrapper_class, wrapper_kwargs, angle_dims) for make_vec_env
+def _wrapper(entry: Mapping[str, Any], training: bool) -> tuple[Any, list[int] | None]:
+    # (wrapper_class for make_vec_env, angle_dims); the reward clip only on the training envs
     spec = entry.get("env_wrapper") or {}
-    if "angle_features" in spec:
-        dims = list(spec["angle_features"])
-        return AngleFeatures, {"angle_dims": dims}, dims
-    return None, None, None
+    dims = list(spec["angle_features"]) if "angle_features" in spec else None
+    clip = spec.get("clip_reward") if training else None
+    if clip is not None and (not isinstance(clip, Mapping) or set(clip) - {"min_reward", "max_reward"}):
+        raise ValueError(f"env_wrapper.clip_reward must be {{min_reward: .., max_reward: ..}}, got {clip!r}")
+    if dims is None and clip is None:
+        return None, None
+
+    def wrap(env: gym.Env) -> gym.Env:
+        if dims is not None:
+            env = AngleFeatures(env, dims)
+        if clip is not None:
+            env = gym.wrappers.ClipReward(env, **clip)
+        return env
+
+    return wrap, dims
 
 
 def _normalize_kwargs(entry: Mapping[str, Any], gamma: float) -> dict[str, Any] | None:
@@ -189,11 +202,12 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     env_kwargs = env_config.get("kwargs") or {}
     seed = int(config["seed"])
     torch.manual_seed(seed)
-    wrapper_class, wrapper_kwargs, angle_dims = _wrapper(entry)
+    wrapper_class, angle_dims = _wrapper(entry, training=True)
+    eval_wrapper_class, _ = _wrapper(entry, training=False)
     vec_env_cls = SubprocVecEnv if config.get("vec_env") == "subproc" else DummyVecEnv
     venv = make_vec_env(env_config["id"], n_envs=entry["n_envs"], seed=seed, env_kwargs=env_kwargs,
                         monitor_dir=str(output_dir / "monitor"), wrapper_class=wrapper_class,
-                        wrapper_kwargs=wrapper_kwargs, vec_env_cls=vec_env_cls)
+                        vec_env_cls=vec_env_cls)
     algo_kwargs = {k: v for k, v in entry.items() if k not in _ENTRY_KEYS}
     gamma = float(algo_kwargs.get("gamma", 0.99))
     normalize = _normalize_kwargs(entry, gamma)
@@ -204,8 +218,7 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     log = None
     if config.get("eval_freq"):
         eval_env = make_vec_env(env_config["id"], n_envs=1, seed=seed + 10_000, env_kwargs=env_kwargs,
-                                monitor_dir=str(output_dir / "eval"), wrapper_class=wrapper_class,
-                                wrapper_kwargs=wrapper_kwargs)
+                                monitor_dir=str(output_dir / "eval"), wrapper_class=eval_wrapper_class)
         if normalize is not None:  # EvalCallback copies the training statistics into it before each evaluation
             eval_env = VecNormalize(eval_env, training=False, norm_obs=normalize.get("norm_obs", True),
                                     norm_reward=False, gamma=gamma)

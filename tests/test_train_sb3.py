@@ -154,3 +154,20 @@ def test_the_app_runs_the_sb3_agent_as_configured(tmp_path):
     sampled = [actions("agent.deterministic=false", f"seed={s}") for s in (0, 1, 0)]
     assert not np.array_equal(sampled[0], sampled[1]) and not np.array_equal(sampled[0], deterministic[0])
     np.testing.assert_array_equal(sampled[0], sampled[2])  # seeded
+
+
+def test_the_reward_clip_applies_to_training_envs_only():
+    from soppi_gym.train_sb3 import _wrapper
+
+    entry = {"env_wrapper": {"angle_features": [2], "clip_reward": {"min_reward": -50.0}}}
+    training, dims = _wrapper(entry, training=True)
+    evaluation, _ = _wrapper(entry, training=False)
+    assert dims == [2]
+    rewards = []
+    for wrap in (training, evaluation):
+        env = wrap(gym.make("soppi_gym/CartPoleSwingUp-v0"))
+        env.reset(seed=0)
+        rewards.append(env.step(np.array([10.0], dtype=np.float32))[1])
+    assert rewards[0] == -50.0 and rewards[1] < -90.0  # hanging costs ~99 per step
+    with pytest.raises(ValueError, match="clip_reward"):
+        _wrapper({"env_wrapper": {"clip_reward": {"low": -1}}}, training=True)

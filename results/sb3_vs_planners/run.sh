@@ -2,8 +2,8 @@
 # SB3 beside the planners on the cart-pole swing-up (results/sb3_vs_planners/README.md): the commands, in order.
 #   bash results/sb3_vs_planners/run.sh            # everything: train (PPO ~26 CPU-min, SAC ~25), sweep (~25 min), report
 #   bash results/sb3_vs_planners/run.sh sweep      # one part: train | sweep | report
-# The PPO row is the shipped policy (soppi_gym/assets/sb3/cartpole_swingup/, made by the `train` part's first
-# command into logs/train_sb3/ppo/cartpole_swingup_2M); the sweep skips finished runs, so a rerun resumes.
+# The SAC rows are the shipped policy (soppi_gym/assets/sb3/cartpole_swingup/, made by the `train` part's second
+# command into logs/train_sb3/sac/cartpole_swingup_clip); the sweep skips finished runs, so a rerun resumes.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
@@ -24,16 +24,22 @@ fi
 
 if want sweep; then
   common=(hydra.sweep.dir=$RUNS episode_steps=400 progress=false 'seed=range(10)')
-  # the planners at the task's values (K=500, H=80) and the shipped PPO policy, sampled actions, in one sweep
+  # the planners at the task's values (K=500, H=80) and the shipped SAC policy (sampled actions), in one sweep
   $PY -m soppi_gym -m agent=mppi,soppi,sb3 "${common[@]}"
-  # the same PPO policy, deterministic (ten identical episodes: the start is always the same)
-  $PY -m soppi_gym -m agent=sb3 agents.sb3.deterministic=true 'agents.sb3.label="SB3 PPO (deterministic)"' "${common[@]}"
-  # SAC, sampled actions
-  $PY -m soppi_gym -m agent=sb3 agents.sb3.path=logs/train_sb3/sac/cartpole_swingup_clip "${common[@]}"
+  # the same SAC policy, deterministic (ten identical episodes: the start is always the same)
+  $PY -m soppi_gym -m agent=sb3 agents.sb3.deterministic=true 'agents.sb3.label="SB3 SAC (deterministic)"' \
+    "${common[@]}"
+  # PPO, sampled actions and deterministic
+  ppo=agents.sb3.path=logs/train_sb3/ppo/cartpole_swingup_2M
+  $PY -m soppi_gym -m agent=sb3 $ppo "${common[@]}"
+  $PY -m soppi_gym -m agent=sb3 $ppo agents.sb3.deterministic=true 'agents.sb3.label="SB3 PPO (deterministic)"' \
+    "${common[@]}"
 fi
 
 if want report; then
-  $PY -m soppi_gym.report $RUNS --out $OUT
+  sac="SB3 SAC (sampled actions)"; ppo="SB3 PPO (sampled actions)"; mppi="MPPI H=80, K=500, update=noise"
+  $PY -m soppi_gym.report $RUNS --out $OUT --compare "$sac" "$mppi" --compare "$mppi" "$sac" \
+    --compare "$ppo" "$mppi" --compare "$mppi" "$ppo" --compare "SOPPI H=80, K=500, update=noise" "$mppi"
   $PY -m soppi_gym.experiments.learning_curves logs/train_sb3/ppo/cartpole_swingup_2M \
     logs/train_sb3/sac/cartpole_swingup_clip --out $OUT/learning_curves.png \
     --title "SB3 on the cart-pole swing-up: evaluation return"

@@ -81,14 +81,16 @@ def learning_curve_figure(run_dirs: list[str | Path], out: str | Path, title: st
                       label=_label(run_dir))
     axes[0].set_xlabel("env steps")
     axes[1].set_xlabel("wall-clock seconds of training")
-    axes[0].set_ylabel("episode return (lines: evaluations; dots: training episodes)")
+    axes[0].set_ylabel("episode return")
+    figure.text(0.5, 0.005, "lines: periodic evaluations on a separate env; dots: training episodes (Monitor)",
+                ha="center", fontsize=8)
     axes[0].set_yscale("symlog", linthresh=100.0)
     for axis in axes:
         axis.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     if title:
         figure.suptitle(title)
-    figure.tight_layout()
+    figure.tight_layout(rect=(0, 0.03, 1, 1))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(out, dpi=120)

@@ -8,8 +8,7 @@ cartpole_swingup:
     (InvertedPendulumSwingupBulletEnv-v0: 8 envs, n_steps 2048, batch 64, gae_lambda 0.95, gamma 0.99,
     10 epochs, learning_rate 2.5e-4, clip 0.2, normalize, 2e6 env steps), θ given as (cos, sin); nothing else
     tuned. Measured here: 2 M steps in 25.7 CPU-minutes (34 min of wall clock on 2 shared cores); swings up and
-    holds, deterministic and sampled (results/sb3_vs_planners/README.md). The shipped policy
-    (soppi_gym/assets/sb3/cartpole_swingup/)
+    holds deterministically, sampled on 8 of 10 seeds (results/sb3_vs_planners/README.md)
   n_timesteps: 2000000
   n_envs: 8
   normalize: {norm_obs: true, norm_reward: true}

@@ -6,13 +6,16 @@ cartpole_swingup:
   source: >-
     ours (the env is this project's): rl-zoo3 2.9.2's SAC values for its Bullet cart-pole swing-up
     (InvertedPendulumSwingupBulletEnv-v0: learning_rate 7.3e-4, buffer 300k, batch 256, gamma 0.98, tau 0.02,
-    train_freq 8, gradient_steps 8) with a [256, 256] net instead of [400, 300] and no gSDE, 2 envs, the
-    reward normalised and θ given as (cos, sin); the budget: 150k env steps, about 30 min on 2 cores
-    (results/sb3_vs_planners/README.md)
+    train_freq 8, gradient_steps 8) with a [256, 256] net instead of [400, 300] and no gSDE, 2 envs, the reward
+    normalised, θ given as (cos, sin) and the training reward clipped at -200 (a run-away cart's cost is
+    unbounded; the evaluations and metrics see the env's own reward). Tuning budget: 3 runs of 150k env steps
+    (without the clip: swings up, does not hold; with gSDE and log_std_init -3 as rl-zoo: no swing-up by 110k;
+    this entry: swings up and holds by 70k). 150k env steps in 22.0 CPU-minutes (23.4 min of wall clock on 2
+    shared cores). The shipped policy (soppi_gym/assets/sb3/cartpole_swingup/; results/sb3_vs_planners/README.md)
   n_timesteps: 150000
   n_envs: 2
   normalize: {norm_obs: true, norm_reward: true}
-  env_wrapper: {angle_features: [2]}
+  env_wrapper: {angle_features: [2], clip_reward: {min_reward: -200.0}}
   policy: MlpPolicy
   learning_rate: 7.3e-4
   buffer_size: 300000
