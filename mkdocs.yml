@@ -89,6 +89,7 @@ nav:
   - Measured results:
       - Overview: measured.md
       - Does SOPPI beat MPPI?: results/soppi_verdict/README.md
+      - SB3 beside the planners: results/sb3_vs_planners/README.md
       - Table I (cart-pole): results/paper_cartpole/README.md
       - Particle efficiency: results/particle_efficiency/README.md
       - Update rules: results/update_rules/README.md
@@ -102,6 +103,7 @@ nav:
       - Experiments app plugins: results/experiments_app/README.md
       - Generated reports:
           - Does SOPPI beat MPPI? (tables): results/soppi_verdict/tables.md
+          - SB3 beside the planners: results/sb3_vs_planners/report.md
           - Table I: results/paper_cartpole/report.md
           - Particle efficiency: results/particle_efficiency/report.md
           - Update rules: results/update_rules/report.md

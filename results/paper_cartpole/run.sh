@@ -9,9 +9,7 @@ export OMP_NUM_THREADS=1
 PY=${PY:-.venv/bin/python}
 $PY -m soppi_gym +experiment=paper_cartpole hydra/launcher=joblib hydra.launcher.n_jobs=2 \
   hydra.sweep.dir=results/paper_cartpole/runs
-# the SB3 row: PPO at SB3's defaults, 300k steps (~4 min), then its 10 (deterministic, so identical) episodes
-$PY -m soppi_gym.train_sb3 env=cartpole_swingup algo=ppo total_timesteps=300000 progress=false \
-  hydra.run.dir=results/paper_cartpole/runs/sb3_ppo_model
-$PY -m soppi_gym -m agent=sb3 agent.path=results/paper_cartpole/runs/sb3_ppo_model/model.zip 'seed=range(10)' \
-  episode_steps=400 progress=false name=paper_cartpole hydra.sweep.dir=results/paper_cartpole/runs
+# the SB3 row: the shipped SAC policy (results/sb3_vs_planners/README.md), sampled actions seeded by the run's seed
+$PY -m soppi_gym -m agent=sb3 'seed=range(10)' episode_steps=400 progress=false name=paper_cartpole \
+  hydra.sweep.dir=results/paper_cartpole/runs
 $PY -m soppi_gym.report results/paper_cartpole/runs --out results/paper_cartpole
