@@ -1,4 +1,4 @@
-# `python -m soppi_gym.train_sb3 algo=sac env=cartpole_swingup`: train a Stable-Baselines3 (or sb3-contrib)
+# `python -m soppi_gym.train_sb3 algo=sac env=cartpole_swingup`: train a Stable-Baselines3
 # policy on one of the app's envs with rl-zoo's conventions, into logs/train_sb3/<algo>/<env>_<seed>/:
 # the pickle-free export (policy.json, policy.pt, vecnormalize.npz) for `python -m soppi_gym agent=sb3
 # agent.path=<run folder>` (and best/ for the best evaluation), SB3's own model.zip / model_vecnormalize.pkl
@@ -8,7 +8,7 @@ defaults:
   - env: cartpole_swingup
   - _self_
 
-algo: sac               # a2c, ddpg, ppo, sac, td3, tqc (sb3-contrib)
+algo: sac               # a2c, ddpg, ppo, sac, td3 (files in sb3_hyperparams/: ppo, sac)
 hyperparams: null       # null: the entry for env.name in hydra_configs/sb3_hyperparams/<algo>.yaml (rl-zoo's layout);
                         # or a whole entry here (n_timesteps, n_envs, normalize, env_wrapper, policy, algorithm args)
 algo_kwargs: null       # overrides of the entry's algorithm arguments (e.g. {learning_rate: 3e-4, batch_size: 128})
