@@ -120,7 +120,7 @@ def test_the_configured_length_is_the_episode_steps_cut_to_the_envs_limit(length
 @pytest.fixture(scope="module")
 def compute_sweep(tmp_path_factory):
     """Cart-pole runs of 3 steps: MPPI and SOPPI at K = 8 and 16 (H = 5), and an SB3 PPO policy, two seeds each;
-    records as the app writes them today (without ``compute``)."""
+    records as the app wrote them before records carried ``compute`` (the field is taken out again)."""
     from stable_baselines3 import PPO
 
     from soppi_gym.envs.cartpole_swingup import CartPoleSwingUpEnv
@@ -135,13 +135,17 @@ def compute_sweep(tmp_path_factory):
                      root / "runs" / f"{agent}_{k}_{seed}")
         _run(["agent=sb3", f"agent.path={model}", "agent.trust_pickle=true", "episode_steps=3", "progress=false",
               f"seed={seed}"], root / "runs" / f"sb3_{seed}")
+    for path in (root / "runs").rglob("result.json"):  # an older record: no compute field
+        record = json.loads(path.read_text())
+        record.pop("compute", None)
+        write_json_atomic(path, record)
     return root / "runs"
 
 
 def test_every_row_shows_its_compute_from_records_without_the_compute_field(compute_sweep):
     """Old code: no compute table, and no episode length in the summary."""
     runs, problems = load_runs(compute_sweep)
-    assert not problems and len(runs) == 10 and not any("compute" in r for r in runs)
+    assert not problems and len(runs) == 10 and not any(r.get("compute") for r in runs)
     text = write_report(compute_sweep, figures=False).read_text()
     assert "## Compute per row" in text and "Model steps: the dynamics-model steps" in text
     rows = {r.label: r for r in group_runs(runs)}
