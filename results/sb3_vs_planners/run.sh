@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # SB3 beside the planners on the cart-pole swing-up (results/sb3_vs_planners/README.md): the commands, in order.
 #   bash results/sb3_vs_planners/run.sh            # everything: train (PPO ~26 CPU-min, SAC ~25), sweep (~25 min), report
-#   bash results/sb3_vs_planners/run.sh sweep      # one part: train | sweep | report
+#   bash results/sb3_vs_planners/run.sh sweep      # one part: train | sweep | report | pendulum
 # The SAC rows are the shipped policy (soppi_gym/assets/sb3/cartpole_swingup/, made by the `train` part's second
 # command into logs/train_sb3/sac/cartpole_swingup_clip); the sweep skips finished runs, so a rerun resumes.
 set -euo pipefail
@@ -43,4 +43,14 @@ if want report; then
   $PY -m soppi_gym.experiments.learning_curves logs/train_sb3/ppo/cartpole_swingup_2M \
     logs/train_sb3/sac/cartpole_swingup_clip --out $OUT/learning_curves.png \
     --title "SB3 on the cart-pole swing-up: evaluation return"
+fi
+
+if want pendulum; then
+  # InvertedPendulum-v5: PPO at rl-zoo3's tuned values (100k steps, ~2 min) against MPPI at the task's values,
+  # seeds 0-4 (Gymnasium's reset noise makes them differ), 1000 steps
+  $PY -m soppi_gym.train_sb3 algo=ppo env=inverted_pendulum seed=0 eval_freq=10000 progress=false
+  p=(env=inverted_pendulum hydra.sweep.dir=$OUT/pendulum_runs progress=false 'seed=range(5)')
+  $PY -m soppi_gym -m agent=sb3 agents.sb3.path=logs/train_sb3/ppo/inverted_pendulum_0 "${p[@]}"
+  $PY -m soppi_gym -m agent=mppi "${p[@]}"
+  $PY -m soppi_gym.report $OUT/pendulum_runs --out $OUT/pendulum --no-figures
 fi
