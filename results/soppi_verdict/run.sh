@@ -31,6 +31,8 @@ if want cartpole_8s; then
   c8=(hydra.sweep.dir=$RUNS/cartpole_8s episode_steps=400 progress=false 'seed=range(10)')
   $RUN -m soppi_gym -m agent=mppi agent.num_samples=64 agent.noise_sigma=1.5,3.0,5.0,8.0 "${c8[@]}"
   $RUN -m soppi_gym -m agent=mppi agent.num_samples=16384 "${c8[@]}"
+  # Posterior SOPPI (an extension: SVGD on the MPPI posterior of whole sequences) at K = 64, paired with MPPI K = 64
+  $RUN -m soppi_gym -m agent=posterior_soppi agent.num_samples=64 "${c8[@]}"
   $PY -m soppi_gym.report $RUNS/cartpole_8s --out $OUT/cartpole_8s --no-figures
 fi
 
