@@ -29,8 +29,8 @@ _BLOCK = re.compile(r"<!-- config-groups\b.*?-->\n(.*?)<!-- /config-groups -->",
 _ITEM = re.compile(r"^- `([a-z_/]+)/`(.*?)(?=^- |\Z)", re.DOTALL | re.MULTILINE)
 _EXTRA = re.compile(r"`([a-z0-9_]+)` \(extra `([a-z0-9_]+)`\)")
 _LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
-GROUPS_NOT_LISTED = {"hyperparams", "sb3_hyperparams"}  # picked automatically (the agent and env choices; train_sb3 reads
-# sb3_hyperparams/<algo>.yaml as data), never chosen by hand
+# picked automatically (the agent and env choices; train_sb3 reads sb3_hyperparams/<algo>.yaml as data), never by hand
+GROUPS_NOT_LISTED = {"hyperparams", "sb3_hyperparams"}
 HYDRA_GROUPS = ["hydra/launcher", "hydra/sweeper"]
 
 
