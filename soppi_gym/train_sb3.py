@@ -51,7 +51,7 @@ from soppi_gym.agents.sb3 import SB3Agent
 from soppi_gym.agents.sb3_files import algorithm_class, export_safe, vecnormalize_path
 from soppi_gym.envs.observation_features import AngleFeatures
 from soppi_gym.experiments.results import write_json_atomic
-from soppi_gym.experiments.runner import run_episode
+from soppi_gym.experiments.runner import evaluate_agent
 
 __all__ = ["ENV_WRAPPERS", "HYPERPARAMS_DIR", "LEARNING_CURVE_FILE", "hyperparameters", "main", "train"]
 
@@ -244,11 +244,11 @@ def train(cfg: Any, output_dir: str | Path) -> dict[str, Any]:
     export_safe(model, output_dir, venv if normalize is not None else None, algo=algo, angle_dims=angle_dims)
     agent = SB3Agent.load(output_dir, device=config["device"])  # the export, as users load it
     returns, lengths = [], []
-    for episode in range(int(config.get("final_eval_episodes", 5))):
+    episodes = int(config.get("final_eval_episodes", 5))
+    if episodes > 0:
         env = gym.make(env_config["id"], **env_kwargs)
-        result = run_episode(agent, env, seed=10_000 + episode)
-        returns.append(result.total_reward)
-        lengths.append(len(result.actions))
+        returns, lengths = evaluate_agent(agent, env, episodes, seed=10_000, progress=False,
+                                          return_episode_rewards=True)
         env.close()
     venv.close()
     summary = {"config": config, "hyperparameters": entry, "source": entry.get("source"),
