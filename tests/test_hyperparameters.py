@@ -18,8 +18,8 @@ from omegaconf import OmegaConf
 
 import soppi_gym
 from soppi_gym.agents import AGENTS, SVGMPPIAgent
-from soppi_gym.core import MPPIConfig, SOPPIConfig, SteinMPCConfig, SVGMPPIConfig
-from soppi_gym.envs.defaults import TASK_DEFAULTS, no_defaults, task_defaults
+from soppi_gym.core import MPPIConfig, PosteriorSOPPIConfig, SOPPIConfig, SteinMPCConfig, SVGMPPIConfig
+from soppi_gym.envs.defaults import TASK_DEFAULTS, TASK_MODULES, no_defaults, task_defaults
 from soppi_gym.envs.mujoco_tasks import env_name
 from soppi_gym.experiments.app import build_agent, make_env
 
@@ -115,6 +115,18 @@ def test_task_defaults_depend_on_the_given_keywords():
     assert "guide_step_size" not in push(SVGMPPIConfig, {"grad_mode": "score"})
     assert "step_size" not in push(SteinMPCConfig, {"grad_mode": "autograd"})  # its default was the best
     assert push(SOPPIConfig, {})["svgd_step_size"] == 0.1 and "svgd_step_size" not in push(MPPIConfig, {})
+
+
+@pytest.mark.parametrize("task", sorted(TASK_DEFAULTS))
+def test_a_task_tuned_soppi_step_never_reaches_posterior_soppi(task):
+    """SOPPI's ε is a step in action units, Posterior SOPPI's a multiple of σ²: the two share the field's name only.
+    The old tables gave every planner ``{**EVERY_PLANNER, **SOPPI}``, so Posterior SOPPI ran SOPPI's ε (0.1 on the
+    walker, 0.03 on the point mass), a value nobody tuned for it. Now it gets its own table's ε or its default."""
+    own = getattr(TASK_MODULES[task], "POSTERIOR_SOPPI", {})
+    posterior = TASK_DEFAULTS[task](PosteriorSOPPIConfig, {})
+    assert posterior.get("svgd_step_size") == own.get("svgd_step_size")
+    assert {"num_samples", "horizon", "noise_sigma", "temperature"} <= set(posterior)  # the shared values reach it
+    PosteriorSOPPIConfig(**posterior)
 
 
 @pytest.mark.parametrize("task", sorted(TASK_DEFAULTS))

@@ -9,8 +9,8 @@ from typing import Any
 
 from soppi_gym.core import MPPIConfig, PosteriorSOPPIConfig, SOPPIConfig, SteinMPCConfig, SVGMPPIConfig
 
-__all__ = ["EXCLUSIVE_FIELDS", "PLANNER_NAMES", "only_fields", "overlay", "planner_name", "resolved", "task_values",
-           "tuned_keys"]
+__all__ = ["EXCLUSIVE_FIELDS", "PLANNER_NAMES", "only_fields", "overlay", "planner_name", "planner_values", "resolved",
+           "task_values", "tuned_keys"]
 
 PLANNER_NAMES: dict[type, str] = {MPPIConfig: "mppi", SOPPIConfig: "soppi", PosteriorSOPPIConfig: "posterior_soppi",
                                   SteinMPCConfig: "stein_mpc", SVGMPPIConfig: "svg_mppi"}
@@ -56,6 +56,15 @@ def planner_name(config_class: type) -> str | None:
         if cls in PLANNER_NAMES:
             return PLANNER_NAMES[cls]
     return None
+
+
+def planner_values(config_class: type, every_planner: Mapping[str, Any],
+                   per_planner: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """A task's table for a config of ``config_class``: ``every_planner`` with the entry of ``per_planner`` for
+    this class's :func:`planner_name` laid over it. A planner's own values reach that planner only: SOPPI's
+    ε (``svgd_step_size``, a step in action units) is not Posterior SOPPI's ε (a multiple of σ²), although the
+    two configs share the field's name."""
+    return {**every_planner, **per_planner.get(planner_name(config_class) or "", {})}
 
 
 def tuned_keys(config_class: type, given: Mapping[str, Any]) -> list[str]:
