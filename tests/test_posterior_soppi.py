@@ -152,6 +152,33 @@ def test_the_batched_binned_directions_are_the_per_timestep_ones_and_close_to_ex
         batched_binned_svgd_directions(rows.expand(6, 400, 2), scores.expand(6, 400, 2), bandwidth)
 
 
+@pytest.mark.parametrize("repulsion", [0.0, 0.5])
+def test_the_repulsion_weighs_the_kernel_gradient_term_alone(repulsion):
+    """φ = (1/K) Σ_j k_ij s_j + repulsion · (1/K) Σ_j ∇_{v_j} k_ij: 0 leaves the kernel-smoothed score (an
+    ablation), in the exact and the binned kernel alike."""
+    g = torch.Generator().manual_seed(5)
+    rows = torch.randn(4, 300, 1, generator=g, dtype=torch.float64) * 3
+    scores = torch.randn(4, 300, 1, generator=g, dtype=torch.float64)
+    bandwidth = batched_median_bandwidth(rows)
+    kernel = torch.exp(-(rows - rows.transpose(1, 2)).square() / bandwidth.view(4, 1, 1))  # [B, K, K]
+    driving = kernel @ scores / 300
+    svgd = batched_svgd_directions(rows, scores, bandwidth)
+    expected = driving + repulsion * (svgd - driving)
+    torch.testing.assert_close(batched_svgd_directions(rows, scores, bandwidth, repulsion=repulsion), expected,
+                               rtol=1e-10, atol=1e-12)
+    binned = batched_binned_svgd_directions(rows, scores, bandwidth, 512, repulsion=repulsion)
+    assert ((binned - expected).abs().max() / expected.abs().max()) < 2e-3
+    planner = _planner(repulsion=repulsion)
+    moved = _run(planner, steps=1)[0][2]
+    assert not torch.equal(moved, _run(_planner(), steps=1)[0][2])  # the planner passes it on
+
+
+@pytest.mark.parametrize("bad", [-0.1, math.nan, "1"])
+def test_a_negative_or_non_numeric_repulsion_is_refused(bad):
+    with pytest.raises(ValueError, match="repulsion"):
+        PosteriorSOPPIConfig(**SMALL, repulsion=bad)
+
+
 def test_kernel_blocks_and_a_single_batch_give_the_same_moves():
     """``kernel_elements`` only chooses how many timesteps share one [B, K, K] batch."""
     one = _run(_planner(kernel_elements=1), steps=2)  # B = 1

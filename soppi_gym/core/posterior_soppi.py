@@ -23,6 +23,8 @@ whose score at particle k and timestep t is
     S = the costs of the moved samples (one more rollout);  w = softmax(-(S - min S)/λ)
     Δ = v - v⁰;  u* = U + Σ_k w_k (ε_k + Δ_k)   (update="noise")   or   Σ_k w_k v_k   ("samples")
 
+(``repulsion`` weighs φ's second term, ``∇_{v_j} k_t``: 0 is an ablation that keeps the kernel-smoothed score.)
+
 There is no Python loop over the horizon in the SVGD step (the exact kernel is computed in blocks of
 timesteps that fit ``kernel_elements``; the binned kernel for all H at once). The step size is
 ``svgd_step_size · σ²`` (per action dim): the score is in 1/action units and the SVGD direction in
@@ -41,7 +43,7 @@ import numpy as np  # the CPU's row-wise selection (np.partition), as kernels.lo
 import torch
 from torch import Tensor
 
-from soppi_gym.core.checks import check_positive_int, check_svgd_fields, is_int
+from soppi_gym.core.checks import check_number, check_positive_int, check_svgd_fields, is_int
 from soppi_gym.core.gradients import gradient_noise, sequence_cost_gradient
 from soppi_gym.core.mppi import MPPIConfig, MPPIPlanner
 from soppi_gym.core.planner import check_plan_state
@@ -88,6 +90,10 @@ class PosteriorSOPPIConfig(MPPIConfig):
     particles)."""
     median_subsample: int = 128
     """The median heuristic looks at the pairs of this many particles (> 0; exact when >= K)."""
+    repulsion: float = 1.0
+    """The weight (>= 0) of SVGD's repulsive term ``∇_{v_j} k_t(v_j, v_i)`` in φ: 1 is SVGD; 0 keeps only the
+    kernel-smoothed score, each particle moved by its neighbours' average score (an ablation: what the repulsion
+    adds to the gradient's pull)."""
     gradient_noise_std: float = 0.0
     """Standard deviation (>= 0) of Gaussian noise added to every cost gradient ``∇_v S`` (the paper's
     noisy-gradient trials), drawn from the plan's own generator. 0: exact gradients."""
@@ -108,6 +114,7 @@ class PosteriorSOPPIConfig(MPPIConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         check_svgd_fields(self)
+        check_number("repulsion", self.repulsion, positive=False)
         check_positive_int("kernel_elements", self.kernel_elements)
 
 
@@ -145,7 +152,7 @@ def _lower_median_rows(values: Tensor, introselect: bool) -> Tensor:
 
 
 def batched_svgd_directions(
-    rows: Tensor, scores: Tensor, bandwidth: Tensor, workspace: Tensor | None = None
+    rows: Tensor, scores: Tensor, bandwidth: Tensor, workspace: Tensor | None = None, repulsion: float = 1.0
 ) -> Tensor:
     """The SVGD direction of :func:`~soppi_gym.core.kernels.svgd_direction` (Eq. 6, RBF kernel) for B sets
     of K particles at once: ``φ_b(v_i) = (1/K) Σ_j [k_b(v_j, v_i) s_{b,j} + (2/h_b)(v_i - v_j) k_b(v_j, v_i)]``.
@@ -153,6 +160,7 @@ def batched_svgd_directions(
     One batched GEMM (inner size d + 2, as :func:`~soppi_gym.core.kernels.rbf_kernel`) writes the [B, K, K]
     exponents, one more gives the three kernel sums. Shapes: ``rows`` and ``scores`` [B, K, d],
     ``bandwidth`` [B], ``workspace`` an optional [B, K, K] buffer for the kernels -> φ [B, K, d].
+    ``repulsion`` weighs the second (repulsive) term: 1 is SVGD, 0 the kernel-smoothed score alone.
     """
     B, K, d = rows.shape
     w = (rows - rows.mean(1, keepdim=True)) / bandwidth.sqrt().view(B, 1, 1)  # centred: less cancellation
@@ -164,15 +172,18 @@ def batched_svgd_directions(
     kernel.clamp_(-_MAX_EXPONENT, 0.0).exp_()
     sums = torch.bmm(kernel, torch.cat((scores, rows, ones), dim=-1))  # Σ_j k s_j, Σ_j k v_j, Σ_j k
     driving, kernel_v, kernel_sum = sums[..., :d], sums[..., d : 2 * d], sums[..., 2 * d :]
-    repulsive = (rows * kernel_sum - kernel_v).mul_((2.0 / bandwidth).view(B, 1, 1))
+    repulsive = (rows * kernel_sum - kernel_v).mul_((2.0 * repulsion / bandwidth).view(B, 1, 1))
     return (driving + repulsive).div_(K)
 
 
-def batched_binned_svgd_directions(rows: Tensor, scores: Tensor, bandwidth: Tensor, bins: int = 512) -> Tensor:
+def batched_binned_svgd_directions(
+    rows: Tensor, scores: Tensor, bandwidth: Tensor, bins: int = 512, repulsion: float = 1.0
+) -> Tensor:
     """The binned SVGD direction of :func:`~soppi_gym.core.kernels.binned_svgd_direction` (1-D particles) for
     B sets at once: each set's scores and unit masses linearly binned onto its own ``bins``-point grid over
     ``[min v, max v]``, convolved with the kernel and its derivative by real FFTs of length 2·bins (one call
     for all sets), interpolated back. Shapes: ``rows`` and ``scores`` [B, K, 1], ``bandwidth`` [B] -> φ [B, K, 1].
+    ``repulsion`` weighs the repulsive term, as in :func:`batched_svgd_directions`.
     """
     B, K, d = rows.shape
     if d != 1:
@@ -195,7 +206,8 @@ def batched_binned_svgd_directions(rows: Tensor, scores: Tensor, bandwidth: Tens
     h = bandwidth.view(B, 1)
     offsets = torch.arange(-(bins - 1), bins, **like) * spacing  # [B, 2·bins − 1]
     kernel = (offsets.square() / h).clamp_(max=_MAX_EXPONENT).neg_().exp_()
-    both = torch.stack((kernel, (offsets * kernel).mul_(2.0 / h)), dim=1)  # [B, 2, 2·bins − 1]: k, (2/h) Δ k
+    # [B, 2, 2·bins − 1]: k and (2/h) Δ k, the latter weighed by the repulsion
+    both = torch.stack((kernel, (offsets * kernel).mul_(2.0 * repulsion / h)), dim=1)
     filters = torch.cat((both[..., bins - 1 :], both.new_zeros((B, 2, 1)), both[..., : bins - 1]), dim=-1)
     padded = torch.cat((grid.view(B, bins, 2).transpose(1, 2), grid.new_zeros((B, 2, bins))), dim=-1)
     spectra = torch.fft.rfft(torch.stack((filters, padded)), dim=-1)  # [2, B, 2, bins + 1]
@@ -348,12 +360,13 @@ class PosteriorSOPPIPlanner(MPPIPlanner):
         else:
             bandwidth = batched_median_bandwidth(rows, cfg.median_subsample)
         if cfg.kernel == "binned":
-            phi = batched_binned_svgd_directions(rows, score_rows, bandwidth, cfg.kernel_bins)
+            phi = batched_binned_svgd_directions(rows, score_rows, bandwidth, cfg.kernel_bins, cfg.repulsion)
         else:
             block = workspace.shape[0] if workspace is not None else self.kernel_block(K)
             phi = torch.cat([
                 batched_svgd_directions(rows[t : t + block], score_rows[t : t + block], bandwidth[t : t + block],
-                                        None if workspace is None else workspace[: min(block, H - t)])
+                                        None if workspace is None else workspace[: min(block, H - t)],
+                                        cfg.repulsion)
                 for t in range(0, H, block)  # blocks of timesteps, each one batched program
             ])
         proposed = torch.addcmul(samples, phi.transpose(0, 1), self.step_scale)  # v + ε σ² φ

@@ -21,6 +21,7 @@ svgd_steps: null        # M, SVGD iterations per control step (each one forward 
 svgd_step_size: null    # ε, dimensionless: v ← v + ε σ² φ
 bandwidth: null         # RBF bandwidth h of the per-timestep kernel (null: median heuristic per timestep)
 median_subsample: null  # particles the median heuristic looks at
+repulsion: null         # weight of SVGD's repulsive term (null: 1, SVGD; 0: the kernel-smoothed score alone, an ablation)
 gradient_noise_std: null  # std of Gaussian noise added to every gradient ∇S (the paper's noisy trials)
 kernel: null            # "exact" ([B, K, K] blocks) or "binned" (1-D actions, O(H (K + bins)))
 kernel_bins: null       # grid points of the binned kernel
