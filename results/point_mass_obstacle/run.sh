@@ -23,6 +23,9 @@ for env in point_mass_obstacle point_mass_gap; do
     agent.noise_sigma=0.5 seed=100,101,102,103,104,105,106,107 name=pmo_eps_$env $LAUNCH
   $PY -m soppi_gym -m agent=mppi env=$env agent.num_samples=32 agent.noise_sigma=0.5 \
     seed=100,101,102,103,104,105,106,107 name=pmo_eps_$env $LAUNCH
+  # Posterior SOPPI (an extension; ε a multiple of σ²) with the same budget: 4 values, K = 32, σ = 0.5
+  $PY -m soppi_gym -m agent=posterior_soppi env=$env agent.num_samples=32 agent.svgd_step_size=0.03,0.1,0.3,1.0 \
+    agent.noise_sigma=0.5 seed=100,101,102,103,104,105,106,107 name=pmo_eps_$env $LAUNCH
 done
 
 # 3. σ per planner: a grid over sigma_fraction at K = 32 on 8 tuning seeds, objective success. (It ran with
@@ -34,12 +37,17 @@ for env in point_mass_obstacle point_mass_gap; do
     "seeds=$TUNING_SEEDS" objective=success sampler=grid progress=false '~params.agent' \
     '+params.agent={sigma_fraction: "choice(0.1, 0.2, 0.35, 0.5, 0.7, 1.0, 1.4)"}'
   # (trials, runs and tuned.json in tune/<agent>/<env>/; results/point_mass_obstacle/tune/ keeps the obstacle's)
+  # Posterior SOPPI, added later, on the same grid at its chosen ε = 0.03 (not written: its best, σ = 0.35, is in
+  # the defaults module's POSTERIOR_SOPPI table)
+  $PY -m soppi_gym.tune -m agent=posterior_soppi env=$env agent.num_samples=32 budget=7 \
+    "seeds=$TUNING_SEEDS" objective=success sampler=grid progress=false '~params.agent' \
+    '+params.agent={sigma_fraction: "choice(0.1, 0.2, 0.35, 0.5, 0.7, 1.0, 1.4)"}'
 done
 
 # 4. The comparison with the tuned σ: K = 8 … 256, 10 paired seeds, and its reports.
 for env in point_mass_obstacle point_mass_gap; do
-  $PY -m soppi_gym -m agent=mppi,soppi,stein_mpc,svg_mppi env=$env agent.num_samples=8,16,32,64,128,256 $SEEDS10 \
-    name=$env $LAUNCH
+  $PY -m soppi_gym -m agent=mppi,soppi,stein_mpc,svg_mppi,posterior_soppi env=$env agent.num_samples=8,16,32,64,128,256 \
+    $SEEDS10 name=$env $LAUNCH
 done
 $PY -m soppi_gym.report multirun/point_mass_obstacle --out results/point_mass_obstacle
 $PY -m soppi_gym.report multirun/point_mass_gap --out results/point_mass_obstacle/gap
@@ -50,5 +58,13 @@ for env in point_mass_obstacle point_mass_gap; do
     name=pmo_eps2_$env $LAUNCH
 done
 
-# 6. The figure of the samples at t = 0.
+# 6. σ or planner? Posterior SOPPI at every planner's σ = 1.0, and MPPI at Posterior SOPPI's σ = 0.35, K = 8 … 256
+for env in point_mass_obstacle point_mass_gap; do
+  $PY -m soppi_gym -m agent=posterior_soppi,mppi env=$env agent.num_samples=8,16,32,64,128,256 agent.noise_sigma=1.0,0.35 \
+    $SEEDS10 name=pmo_sigma_$env $LAUNCH
+done
+$PY -m soppi_gym.report multirun/pmo_sigma_point_mass_obstacle --out results/point_mass_obstacle/sigma --no-figures
+$PY -m soppi_gym.report multirun/pmo_sigma_point_mass_gap --out results/point_mass_obstacle/sigma_gap --no-figures
+
+# 7. The figure of the samples at t = 0.
 $PY results/point_mass_obstacle/figure.py

@@ -16,7 +16,7 @@ from typing import Any
 
 from soppi_gym.envs.defaults.common import planner_values, task_values
 
-__all__ = ["EVERY_PLANNER", "SOPPI", "TUNED", "TUNING", "hyperparameters"]
+__all__ = ["EVERY_PLANNER", "POSTERIOR_SOPPI", "SOPPI", "TUNED", "TUNING", "hyperparameters"]
 
 EVERY_PLANNER: dict[str, Any] = {"num_samples": 64, "horizon": 20, "noise_sigma": 1.0, "temperature": 1.0}
 """K = 64 and H = 20 (2 s, the time to get round the obstacle) and λ = 1 (in cost units), set by hand on MPPI.
@@ -33,6 +33,15 @@ the point mass instead of steering it round (its collided episodes: mean ux −0
 0.5–0.8, against +0.1 and 0.95 in MPPI's one)."""
 
 
+POSTERIOR_SOPPI: dict[str, Any] = {"svgd_step_size": 0.03, "noise_sigma": 0.35}
+"""Posterior SOPPI (an extension) with the budget SOPPI had. Its ε (a multiple of σ², not SOPPI's step) first, as
+SOPPI's was: at K = 32 and σ = 0.5 on seeds 100–107, ε = 0.03 / 0.1 / 0.3 / 1.0 (its config default 0.3) reached
+the goal without collision in 8 / 8 / 7 / 3 of 8 episodes on the single obstacle and 8 / 3 / 3 / 1 in the gap.
+Then its σ on the same grid as every planner's (``sigma_fraction`` 0.1 … 1.4 at K = 32, seeds 100–107, objective
+``success``, ties to the smaller σ): 8 of 8 from σ = 0.35 to 1.0 on the obstacle (0 / 1 / 8 / 8 / 8 / 8 / 2), so
+σ = 0.35, where MPPI succeeded 2 of 8 (``results/point_mass_obstacle/run.sh``, steps 2–3;
+``results/point_mass_obstacle/tune/posterior_soppi.json``)."""
+
 # BEGIN tuned by python -m soppi_gym.tune (generated: rerun it with write=true; edits here are lost)
 TUNED: dict[str, dict[str, Any]] = {}
 """Values found by ``python -m soppi_gym.tune … write=true``, per planner key (``mppi``, ``soppi``, ...,
@@ -48,4 +57,5 @@ at the same budget."""
 def hyperparameters(config_class: type, given: Mapping[str, Any]) -> dict[str, Any]:
     """The point-mass tasks' values for a config of ``config_class``, with the generated :data:`TUNED` laid
     over them per planner (the user's keywords ``given`` override both)."""
-    return task_values(config_class, given, planner_values(config_class, EVERY_PLANNER, {"soppi": SOPPI}), TUNED)
+    per_planner = {"soppi": SOPPI, "posterior_soppi": POSTERIOR_SOPPI}
+    return task_values(config_class, given, planner_values(config_class, EVERY_PLANNER, per_planner), TUNED)
