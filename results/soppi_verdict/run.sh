@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # "Does SOPPI beat MPPI?" (results/soppi_verdict/README.md): every command behind its tables, in order.
 #   bash results/soppi_verdict/run.sh            # everything (~35 CPU-minutes, one process at a time)
-#   bash results/soppi_verdict/run.sh scaled     # one part: move | cartpole_8s | scaled | push | tables
+#   bash results/soppi_verdict/run.sh scaled     # one part: move | cartpole_8s | scaled | push | posterior | tables
 # The new runs go to $RUNS (default results/soppi_verdict/runs, git-ignored: run records are not committed);
 # the app skips finished runs, so a rerun resumes. Everything else on the page is read from committed reports
 # (results/*/report.md) and records (results/out_of_the_box/runs) by tables.py; the commands that made those are
@@ -15,6 +15,7 @@ OUT=results/soppi_verdict
 RUN="nice -n 19 $PY"
 PART=${1:-all}
 want() { [[ $PART == all || $PART == "$1" ]]; }
+c8=(hydra.sweep.dir=$RUNS/cartpole_8s episode_steps=400 progress=false 'seed=range(10)')  # the 8-s cart-pole sweep
 
 if want move; then
   # SVGD's moves against σ and what the one-step score is made of: the real SOPPIAgent on the cart-pole,
@@ -28,7 +29,6 @@ if want cartpole_8s; then
   # MPPI at K = 64 with σ ∈ {1.5, 3, 5, 8} N (σ = 3 reproduces the committed MPPI K = 64 row bit for bit; the
   # others give MPPI's σ a budget like the six SOPPI settings of soppi_investigation) and MPPI at K = 16384
   # (43-44 ms per step in results/benchmarks, about SOPPI's at K = 64-100 and under half of it at K = 500)
-  c8=(hydra.sweep.dir=$RUNS/cartpole_8s episode_steps=400 progress=false 'seed=range(10)')
   $RUN -m soppi_gym -m agent=mppi agent.num_samples=64 agent.noise_sigma=1.5,3.0,5.0,8.0 "${c8[@]}"
   $RUN -m soppi_gym -m agent=mppi agent.num_samples=16384 "${c8[@]}"
   # Posterior SOPPI (an extension: SVGD on the MPPI posterior of whole sequences) at K = 64, paired with MPPI K = 64
@@ -59,6 +59,17 @@ if want push; then
   $RUN -m soppi_gym +experiment=paper_push agent=mppi agent.num_samples=3000 hydra.launcher.n_jobs=1 \
     hydra.sweep.dir=$RUNS/push
   $PY -m soppi_gym.report $RUNS/push --out $OUT/push --no-figures
+fi
+
+if want posterior; then
+  # Posterior SOPPI (an extension) with a tuning budget like SOPPI's on each task, then its rows beside MPPI's.
+  # Cart-pole, 8 s, seeds 0-9 (chosen on the evaluation seeds, as MPPI's σ and SOPPI's settings were here): ε of
+  # 0.03 and 0.1 beside the default 0.3 at K = 64, then the best at K = 500 paired with the Table I rows (~15 CPU-min)
+  $RUN -m soppi_gym -m agent=posterior_soppi agent.num_samples=64 agent.svgd_step_size=0.03,0.1 "${c8[@]}"
+  $PY -m soppi_gym.report $RUNS/cartpole_8s --out $OUT/cartpole_8s --no-figures
+  # pushing: ε over 3 values on the tuning seeds 100-103 (SOPPI's budget), then the 20 evaluation seeds at the best
+  $RUN -m soppi_gym +experiment=tune_push agent=posterior_soppi agent.svgd_step_size=0.03,0.1,0.3 \
+    hydra.launcher.n_jobs=1 hydra.sweep.dir=$RUNS/push_tune
 fi
 
 if want tables; then

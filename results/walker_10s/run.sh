@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# The walker at 10-s episodes (issue: "the walker, where a hint was"): flat ground and the unseen stairs, paired
+# seeds 0-11, SOPPI and Posterior SOPPI (an extension) against MPPI at equal K (64) and at about their wall-clock
+# per step (MPPI K = 192), H = 50, the shipped PPO reference gait and learned gradients, the task's tuned values
+# (soppi_gym/envs/defaults/walker2d.py). 1250 steps (10 s) each: Walker2d-v5's own limit is 1000 steps, so
+# env.kwargs raises it. This is CPU-hours (~70 CPU-min per seed and terrain on this machine's cores); the app skips
+# finished runs, so any part resumes where it stopped:
+#   bash results/walker_10s/run.sh tune               # Posterior SOPPI's ε on the tuning seed (the budget MPPI's σ and SOPPI's ε had)
+#   bash results/walker_10s/run.sh sweep 0 2 4 6 8 10 # seeds, in this order: seed by seed, stairs then flat,
+#   bash results/walker_10s/run.sh sweep 1 3 5 7 9 11 #   so a partial sweep has every row paired (two of these use two cores)
+#   bash results/walker_10s/run.sh report             # the reports from whatever has finished
+# Records go to $RUNS (default results/walker_10s/runs, git-ignored); only the reports are committed.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+export OMP_NUM_THREADS=1
+PY=${PY:-.venv/bin/python}
+RUNS=${RUNS:-results/walker_10s/runs}
+OUT=results/walker_10s
+RUN="nice -n 19 $PY"
+PART=${1:-report}
+shift || true
+common=(+experiment=paper_walker episode_steps=1250 'env.kwargs={max_episode_steps:1250}' hydra.launcher.n_jobs=1)
+
+if [[ $PART == tune ]]; then
+  # the same budget as MPPI's σ and SOPPI's ε had (3 values, tuning seed 100, 300 steps, K = 64; results/paper_walker/run.sh)
+  $RUN -m soppi_gym +experiment=tune_walker agent=posterior_soppi 'agent.svgd_step_size=0.1,0.3,1.0' \
+    hydra.launcher.n_jobs=1 hydra.sweep.dir=$RUNS/tune
+fi
+
+if [[ $PART == sweep ]]; then
+  for seed in "$@"; do
+    for terrain in walker2d_stairs walker2d; do
+      d=$RUNS/$terrain
+      $RUN -m soppi_gym "${common[@]}" env=$terrain seed=$seed agent=mppi agent.num_samples=64,192 hydra.sweep.dir=$d
+      $RUN -m soppi_gym "${common[@]}" env=$terrain seed=$seed agent=soppi,posterior_soppi agent.num_samples=64 \
+        hydra.sweep.dir=$d
+    done
+  done
+fi
+
+if [[ $PART == report ]]; then
+  for terrain in walker2d_stairs walker2d; do
+    $PY -m soppi_gym.report $RUNS/$terrain --out $OUT/$terrain \
+      --compare "SOPPI H=50, K=64, update=noise" "MPPI H=50, K=64, update=noise" \
+      --compare "Posterior SOPPI (ext.) H=50, K=64, update=noise" "MPPI H=50, K=64, update=noise" \
+      --compare "SOPPI H=50, K=64, update=noise" "MPPI H=50, K=192, update=noise" \
+      --compare "Posterior SOPPI (ext.) H=50, K=64, update=noise" "MPPI H=50, K=192, update=noise"
+  done
+  RUNS=$RUNS $PY $OUT/summary.py > $OUT/summary.md   # the README's table: seeds done, MDD, falls by sign test
+fi
