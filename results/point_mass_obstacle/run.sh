@@ -63,8 +63,24 @@ for env in point_mass_obstacle point_mass_gap; do
   $PY -m soppi_gym -m agent=posterior_soppi,mppi env=$env agent.num_samples=8,16,32,64,128,256 agent.noise_sigma=1.0,0.35 \
     $SEEDS10 name=pmo_sigma_$env $LAUNCH
 done
-$PY -m soppi_gym.report multirun/pmo_sigma_point_mass_obstacle --out results/point_mass_obstacle/sigma --no-figures
-$PY -m soppi_gym.report multirun/pmo_sigma_point_mass_gap --out results/point_mass_obstacle/sigma_gap --no-figures
+# ... and the repulsion or the gradient? Posterior SOPPI without SVGD's repulsive term (repulsion=0: each sample moved
+# by its neighbours' kernel-averaged score), at its own σ = 0.35, into the same folders
+for env in point_mass_obstacle point_mass_gap; do
+  $PY -m soppi_gym -m agent=posterior_soppi env=$env agent.num_samples=8,16,32,64,128,256 agent.repulsion=0.0 \
+    $SEEDS10 name=pmo_sigma_$env $LAUNCH
+done
+# paired comparisons at each K: the posterior against MPPI at its σ and at MPPI's σ, and with against without repulsion
+compare=()
+for k in 8 16 32 64 128 256; do
+  post="Posterior SOPPI (ext.) H=20, K=$k, update=noise, noise_sigma=0.35"
+  compare+=(--compare "$post" "MPPI H=20, K=$k, update=noise, noise_sigma=0.35"
+            --compare "$post" "MPPI H=20, K=$k, update=noise, noise_sigma=1.0"
+            --compare "$post" "Posterior SOPPI (ext.) H=20, K=$k, update=noise, repulsion=0.0")
+done
+$PY -m soppi_gym.report multirun/pmo_sigma_point_mass_obstacle --out results/point_mass_obstacle/sigma --no-figures \
+  "${compare[@]}"
+$PY -m soppi_gym.report multirun/pmo_sigma_point_mass_gap --out results/point_mass_obstacle/sigma_gap --no-figures \
+  "${compare[@]}"
 
 # 7. The figure of the samples at t = 0.
 $PY results/point_mass_obstacle/figure.py
