@@ -8,7 +8,7 @@ from typing import Any
 
 from soppi_gym.envs.defaults.common import planner_values, task_values
 
-__all__ = ["EVERY_PLANNER", "SOPPI", "TUNED", "TUNING", "hyperparameters"]
+__all__ = ["EVERY_PLANNER", "POSTERIOR_SOPPI", "SOPPI", "TUNED", "TUNING", "hyperparameters"]
 
 EVERY_PLANNER: dict[str, Any] = {"num_samples": 256, "horizon": 50, "noise_sigma": 0.3, "temperature": 1.0}
 """H = 50 as in the paper; K reduced from its 1000 for 2 CPU cores (``+experiment=paper_walker`` sets the
@@ -20,6 +20,10 @@ SOPPI: dict[str, Any] = {"svgd_step_size": 0.1}
 """SOPPI's ε tuned the same way at σ = 0.3: ε ∈ {0.1, 0.5, 2} → 3.79, 2.74, 2.00 m (SVGD moves of ~0.005,
 0.03, 0.1 per step)."""
 
+
+POSTERIOR_SOPPI: dict[str, Any] = {"svgd_step_size": 0.3}
+"""Posterior SOPPI's ε (an extension; a multiple of σ², not SOPPI's step) with the same budget, at σ = 0.3:
+ε ∈ {0.1, 0.3, 1.0} → 3.16, 4.88, 4.57 m (``bash results/walker_10s/run.sh tune``). 0.3 is its config default."""
 
 # BEGIN tuned by python -m soppi_gym.tune (generated: rerun it with write=true; edits here are lost)
 TUNED: dict[str, dict[str, Any]] = {}
@@ -36,4 +40,5 @@ at the same budget."""
 def hyperparameters(config_class: type, given: Mapping[str, Any]) -> dict[str, Any]:
     """The walker's tuned values for a config of ``config_class``, with the generated :data:`TUNED` laid
     over them per planner (the user's keywords ``given`` override both)."""
-    return task_values(config_class, given, planner_values(config_class, EVERY_PLANNER, {"soppi": SOPPI}), TUNED)
+    per_planner = {"soppi": SOPPI, "posterior_soppi": POSTERIOR_SOPPI}
+    return task_values(config_class, given, planner_values(config_class, EVERY_PLANNER, per_planner), TUNED)
