@@ -14,7 +14,7 @@ from typing import Any
 from soppi_gym.core import SVGMPPIConfig
 from soppi_gym.envs.defaults.common import planner_values, resolved, task_values
 
-__all__ = ["EVERY_PLANNER", "SOPPI", "SVG_MPPI_AUTOGRAD", "TUNED", "TUNING", "hyperparameters"]
+__all__ = ["EVERY_PLANNER", "POSTERIOR_SOPPI", "SOPPI", "SVG_MPPI_AUTOGRAD", "TUNED", "TUNING", "hyperparameters"]
 
 EVERY_PLANNER: dict[str, Any] = {
     "num_samples": 1000, "horizon": 10, "noise_sigma": (0.3, 0.3, 0.2), "temperature": 0.01,
@@ -25,6 +25,10 @@ error at λ = 0.01 / 0.1 / 1: σ = (0.15, 0.15, 0.1) 25.4 / 24.5 / 27.2; σ = (0
 
 SOPPI: dict[str, Any] = {"svgd_step_size": 0.1}
 """SOPPI's ε: 0.01 / 0.1 / 1 gave 10.1 / 8.7 / 12.4 mm."""
+
+POSTERIOR_SOPPI: dict[str, Any] = {"svgd_step_size": 0.03}
+"""Posterior SOPPI's ε (an extension; a multiple of σ², not SOPPI's step) with SOPPI's budget on the same tuning
+seeds: 0.03 / 0.1 / 0.3 gave 7.0 / 9.6 / 7.6 mm (``bash results/soppi_verdict/run.sh posterior``)."""
 
 SVG_MPPI_AUTOGRAD: dict[str, Any] = {"guide_step_size": 0.2}
 """SVG-MPPI's guide learning rate in ``grad_mode="autograd"`` (also with gradient noise): 0.01 / 0.05 (its
@@ -47,7 +51,7 @@ def hyperparameters(config_class: type, given: Mapping[str, Any]) -> dict[str, A
     """The pushing task's tuned values for a config of ``config_class``, given the user's keywords ``given``
     (which override them): SVG-MPPI gets its autograd-tuned guide step only when ``given`` (or its config
     default) puts it in ``grad_mode="autograd"``; the generated :data:`TUNED` is laid over them per planner."""
-    values = planner_values(config_class, EVERY_PLANNER, {"soppi": SOPPI})
+    values = planner_values(config_class, EVERY_PLANNER, {"soppi": SOPPI, "posterior_soppi": POSTERIOR_SOPPI})
     if issubclass(config_class, SVGMPPIConfig) and resolved(config_class, given, "grad_mode") == "autograd":
         values.update(SVG_MPPI_AUTOGRAD)
     return task_values(config_class, given, values, TUNED)
