@@ -321,6 +321,7 @@ def test_the_agent_is_registered_labelled_and_gets_the_task_defaults():
     agent = PosteriorSOPPIAgent(env)
     config = agent.config
     assert (config.num_samples, config.horizon, config.noise_sigma, config.temperature) == (500, 80, 3.0, 10.0)
+    assert config.svgd_step_size == 0.03  # the cart-pole's own ε (POSTERIOR_SOPPI), not the config default 0.3
     assert isinstance(agent.planner, PosteriorSOPPIPlanner) and agent.planner.uses_gradients
     assert AGENTS["posterior_soppi"] is PosteriorSOPPIAgent
     assert DISPLAY_NAMES["posterior_soppi"] == "Posterior SOPPI (ext.)"

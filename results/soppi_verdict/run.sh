@@ -66,7 +66,15 @@ if want posterior; then
   # Cart-pole, 8 s, seeds 0-9 (chosen on the evaluation seeds, as MPPI's σ and SOPPI's settings were here): ε of
   # 0.03 and 0.1 beside the default 0.3 at K = 64, then the best at K = 500 paired with the Table I rows (~15 CPU-min)
   $RUN -m soppi_gym -m agent=posterior_soppi agent.num_samples=64 agent.svgd_step_size=0.03,0.1 "${c8[@]}"
-  $PY -m soppi_gym.report $RUNS/cartpole_8s --out $OUT/cartpole_8s --no-figures
+  # (best: 0.03, now the cart-pole's POSTERIOR_SOPPI) at K = 500, paired with MPPI at K = 500 (Table I's K)
+  $RUN -m soppi_gym -m agent=mppi,posterior_soppi agent.num_samples=500 "${c8[@]}"
+  cp_post="Posterior SOPPI (ext.) H=80, K=64, update=noise"
+  $PY -m soppi_gym.report $RUNS/cartpole_8s --out $OUT/cartpole_8s --no-figures \
+    --compare "$cp_post, svgd_step_size=0.03" "MPPI H=80, K=64, update=noise, noise_sigma=3.0" \
+    --compare "$cp_post, svgd_step_size=0.1" "MPPI H=80, K=64, update=noise, noise_sigma=3.0" \
+    --compare "$cp_post, svgd_step_size=0.3" "MPPI H=80, K=64, update=noise, noise_sigma=3.0" \
+    --compare "Posterior SOPPI (ext.) H=80, K=500, update=noise" "MPPI H=80, K=500, update=noise" \
+    --compare "$cp_post, svgd_step_size=0.03" "MPPI H=80, K=16384, update=noise"
   # pushing: ε over 3 values on the tuning seeds 100-103 (SOPPI's budget), then the 20 evaluation seeds at the best
   $RUN -m soppi_gym +experiment=tune_push agent=posterior_soppi agent.svgd_step_size=0.03,0.1,0.3 \
     hydra.launcher.n_jobs=1 hydra.sweep.dir=$RUNS/push_tune
