@@ -99,6 +99,8 @@ nav:
       - Benchmarks: results/benchmarks/README.md
       - InvertedPendulum-v5: results/mujoco_pendulum/README.md
       - Walker2d (Table III): results/paper_walker/README.md
+      - Walker2d, 10-s episodes: results/walker_10s/README.md
+      - Point mass and obstacle: results/point_mass_obstacle/README.md
       - Pushing (Table II): results/paper_push/README.md
       - Experiments app plugins: results/experiments_app/README.md
       - Generated reports:

@@ -32,7 +32,8 @@ if want cartpole_8s; then
   $RUN -m soppi_gym -m agent=mppi agent.num_samples=64 agent.noise_sigma=1.5,3.0,5.0,8.0 "${c8[@]}"
   $RUN -m soppi_gym -m agent=mppi agent.num_samples=16384 "${c8[@]}"
   # Posterior SOPPI (an extension: SVGD on the MPPI posterior of whole sequences) at K = 64, paired with MPPI K = 64
-  $RUN -m soppi_gym -m agent=posterior_soppi agent.num_samples=64 "${c8[@]}"
+  # (ε = 0.3, its config default: the first measurement; the posterior part adds the cart-pole's ε)
+  $RUN -m soppi_gym -m agent=posterior_soppi agent.num_samples=64 agent.svgd_step_size=0.3 "${c8[@]}"
   $PY -m soppi_gym.report $RUNS/cartpole_8s --out $OUT/cartpole_8s --no-figures
 fi
 
