@@ -6,13 +6,9 @@
 # the app skips finished runs, so a rerun resumes. Everything else on the page is read from committed reports
 # (results/*/report.md) and records (results/out_of_the_box/runs) by tables.py; the commands that made those are
 # in each folder's run.sh.
-set -euo pipefail
-cd "$(dirname "$0")/../.."
-export OMP_NUM_THREADS=1
-PY=${PY:-.venv/bin/python}
+source "$(dirname "$0")/../run_common.sh"
 RUNS=${RUNS:-results/soppi_verdict/runs}
 OUT=results/soppi_verdict
-RUN="nice -n 19 $PY"
 PART=${1:-all}
 want() { [[ $PART == all || $PART == "$1" ]]; }
 c8=(hydra.sweep.dir=$RUNS/cartpole_8s episode_steps=400 progress=false 'seed=range(10)')  # the 8-s cart-pole sweep

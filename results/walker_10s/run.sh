@@ -8,15 +8,12 @@
 #   bash results/walker_10s/run.sh tune               # Posterior SOPPI's ε on the tuning seed (the budget MPPI's σ and SOPPI's ε had)
 #   bash results/walker_10s/run.sh sweep 0 2 4 6 8 10 # seeds, in this order: seed by seed, stairs then flat,
 #   bash results/walker_10s/run.sh sweep 1 3 5 7 9 11 #   so a partial sweep has every row paired (two of these use two cores)
+#   ROWS=equal_k bash results/walker_10s/run.sh sweep 1 2 3  # only the equal-K rows (ROWS=equal_time: MPPI K = 192)
 #   bash results/walker_10s/run.sh report             # the reports from whatever has finished
 # Records go to $RUNS (default results/walker_10s/runs, git-ignored); only the reports are committed.
-set -euo pipefail
-cd "$(dirname "$0")/../.."
-export OMP_NUM_THREADS=1
-PY=${PY:-.venv/bin/python}
+source "$(dirname "$0")/../run_common.sh"
 RUNS=${RUNS:-results/walker_10s/runs}
 OUT=results/walker_10s
-RUN="nice -n 19 $PY"
 PART=${1:-report}
 shift || true
 common=(+experiment=paper_walker episode_steps=1250 'env.kwargs={max_episode_steps:1250}' hydra.launcher.n_jobs=1)
@@ -28,23 +25,28 @@ if [[ $PART == tune ]]; then
 fi
 
 if [[ $PART == sweep ]]; then
+  ROWS=${ROWS:-all}  # all | equal_k (MPPI, SOPPI, Posterior SOPPI at K = 64) | equal_time (MPPI at K = 192)
   for seed in "$@"; do
     for terrain in walker2d_stairs walker2d; do
       d=$RUNS/$terrain
-      $RUN -m soppi_gym "${common[@]}" env=$terrain seed=$seed agent=mppi agent.num_samples=64,192 hydra.sweep.dir=$d
-      $RUN -m soppi_gym "${common[@]}" env=$terrain seed=$seed agent=soppi,posterior_soppi agent.num_samples=64 \
-        hydra.sweep.dir=$d
+      if [[ $ROWS == all || $ROWS == equal_k ]]; then
+        $RUN -m soppi_gym "${common[@]}" env=$terrain seed=$seed agent=mppi,soppi,posterior_soppi agent.num_samples=64 \
+          hydra.sweep.dir=$d
+      fi
+      if [[ $ROWS == all || $ROWS == equal_time ]]; then
+        $RUN -m soppi_gym "${common[@]}" env=$terrain seed=$seed agent=mppi agent.num_samples=192 hydra.sweep.dir=$d
+      fi
     done
   done
 fi
 
 if [[ $PART == report ]]; then
+  # the reports' default comparisons (SOPPI against each other row); summary.py pairs the rows this page compares
+  # and leaves out those not run yet
   for terrain in walker2d_stairs walker2d; do
-    $PY -m soppi_gym.report $RUNS/$terrain --out $OUT/$terrain \
-      --compare "SOPPI H=50, K=64, update=noise" "MPPI H=50, K=64, update=noise" \
-      --compare "Posterior SOPPI (ext.) H=50, K=64, update=noise" "MPPI H=50, K=64, update=noise" \
-      --compare "SOPPI H=50, K=64, update=noise" "MPPI H=50, K=192, update=noise" \
-      --compare "Posterior SOPPI (ext.) H=50, K=64, update=noise" "MPPI H=50, K=192, update=noise"
+    if compgen -G "$RUNS/$terrain/*/result.json" > /dev/null; then
+      $PY -m soppi_gym.report $RUNS/$terrain --out $OUT/$terrain
+    fi
   done
   RUNS=$RUNS $PY $OUT/summary.py > $OUT/summary.md   # the README's table: seeds done, MDD, falls by sign test
 fi
