@@ -26,6 +26,7 @@ for env in point_mass_obstacle point_mass_gap; do
   # Posterior SOPPI (an extension; ε a multiple of σ²) with the same budget: 4 values, K = 32, σ = 0.5
   $PY -m soppi_gym -m agent=posterior_soppi env=$env agent.num_samples=32 agent.svgd_step_size=0.03,0.1,0.3,1.0 \
     agent.noise_sigma=0.5 seed=100,101,102,103,104,105,106,107 name=pmo_eps_$env $LAUNCH
+  $PY -m soppi_gym.report multirun/pmo_eps_$env --out results/point_mass_obstacle/eps_scan_${env#point_mass_} --no-figures
 done
 
 # 3. σ per planner: a grid over sigma_fraction at K = 32 on 8 tuning seeds, objective success. (It ran with

@@ -75,6 +75,7 @@ if want posterior; then
   # pushing: ε over 3 values on the tuning seeds 100-103 (SOPPI's budget), then the 20 evaluation seeds at the best
   $RUN -m soppi_gym +experiment=tune_push agent=posterior_soppi agent.svgd_step_size=0.03,0.1,0.3 \
     hydra.launcher.n_jobs=1 hydra.sweep.dir=$RUNS/push_tune
+  $PY -m soppi_gym.report $RUNS/push_tune --out $OUT/push_tune --no-figures
   # (best: 0.03, in soppi_gym/envs/defaults/panda_push.py) the 20 pushes at K = 1000, paired with MPPI and SOPPI
   # rerun into the same folder as MPPI K = 3000 (~15 CPU-min on a loaded machine)
   $RUN -m soppi_gym +experiment=paper_push agent=mppi,soppi,posterior_soppi hydra.launcher.n_jobs=1 \
@@ -83,6 +84,8 @@ if want posterior; then
     --compare "Posterior SOPPI (ext.) H=10, K=1000, update=noise" "MPPI H=10, K=1000, update=noise" \
     --compare "SOPPI H=10, K=1000, update=noise" "MPPI H=10, K=1000, update=noise" \
     --compare "Posterior SOPPI (ext.) H=10, K=1000, update=noise" "MPPI H=10, K=3000, update=noise"
+  # the moves per step against σ and the p-values the reports round to 1, from the records
+  RUNS=$RUNS $PY $OUT/posterior_extras.py > $OUT/posterior_extras.md
 fi
 
 if want tables; then
