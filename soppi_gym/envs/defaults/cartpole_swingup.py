@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from soppi_gym.envs.defaults.common import planner_values, task_values
+from soppi_gym.envs.defaults.common import task_values
 
 __all__ = ["EVERY_PLANNER", "POSTERIOR_SOPPI", "TUNED", "TUNING", "hyperparameters"]
 
@@ -41,4 +41,4 @@ def hyperparameters(config_class: type, given: Mapping[str, Any]) -> dict[str, A
     """The cart-pole's tuned values for a config of ``config_class``, with the generated :data:`TUNED` laid
     over them per planner (the user's keywords ``given`` override both)."""
     per_planner = {"posterior_soppi": POSTERIOR_SOPPI}
-    return task_values(config_class, given, planner_values(config_class, EVERY_PLANNER, per_planner), TUNED)
+    return task_values(config_class, given, EVERY_PLANNER, TUNED, per_planner=per_planner)

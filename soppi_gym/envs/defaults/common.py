@@ -82,13 +82,15 @@ def tuned_keys(config_class: type, given: Mapping[str, Any]) -> list[str]:
 
 
 def task_values(config_class: type, given: Mapping[str, Any], values: Mapping[str, Any],
-                tuned: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+                tuned: Mapping[str, Mapping[str, Any]] | None = None,
+                per_planner: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
     """A task's values for a config of ``config_class`` given the user's keywords ``given``: ``values`` (the
-    task's table), overlaid with the first entry of ``tuned`` (the module's generated ``TUNED``) among
+    task's table for every planner) with this planner's own entry of ``per_planner`` (:func:`planner_values`),
+    overlaid with the first entry of ``tuned`` (the module's generated ``TUNED``) among
     :func:`tuned_keys`; a field the user gives displaces its partner in :data:`EXCLUSIVE_FIELDS` (the user's
     ``noise_sigma`` drops a tuned ``sigma_fraction``, the user's ``temperature`` a tuned ``target_ess``, and
     conversely); restricted to the class's fields."""
-    merged = dict(values)
+    merged = planner_values(config_class, values, per_planner or {})
     for key in tuned_keys(config_class, given):
         if tuned and key in tuned:
             merged = overlay(merged, tuned[key])

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from soppi_gym.core import SVGMPPIConfig
-from soppi_gym.envs.defaults.common import planner_values, resolved, task_values
+from soppi_gym.envs.defaults.common import resolved, task_values
 
 __all__ = ["EVERY_PLANNER", "POSTERIOR_SOPPI", "SOPPI", "SVG_MPPI_AUTOGRAD", "TUNED", "TUNING", "hyperparameters"]
 
@@ -51,7 +51,8 @@ def hyperparameters(config_class: type, given: Mapping[str, Any]) -> dict[str, A
     """The pushing task's tuned values for a config of ``config_class``, given the user's keywords ``given``
     (which override them): SVG-MPPI gets its autograd-tuned guide step only when ``given`` (or its config
     default) puts it in ``grad_mode="autograd"``; the generated :data:`TUNED` is laid over them per planner."""
-    values = planner_values(config_class, EVERY_PLANNER, {"soppi": SOPPI, "posterior_soppi": POSTERIOR_SOPPI})
+    values = dict(EVERY_PLANNER)
     if issubclass(config_class, SVGMPPIConfig) and resolved(config_class, given, "grad_mode") == "autograd":
         values.update(SVG_MPPI_AUTOGRAD)
-    return task_values(config_class, given, values, TUNED)
+    return task_values(config_class, given, values, TUNED,
+                       per_planner={"soppi": SOPPI, "posterior_soppi": POSTERIOR_SOPPI})
