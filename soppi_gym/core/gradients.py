@@ -21,6 +21,7 @@ __all__ = [
     "gradient_noise",
     "sequence_cost_gradient",
     "sequence_cost_gradient_autograd",
+    "step_jacobians",
 ]
 
 
@@ -96,6 +97,34 @@ class AutogradGradient:
         return torch.zeros_like(u) if grad is None else grad  # a missing gradient is a zero gradient
 
 
+def step_jacobians(dynamics: Dynamics, x: Tensor, u: Tensor) -> tuple[Tensor, Tensor]:
+    """The one-step Jacobians ``(∂f/∂x [N, nx, nx], ∂f/∂u [N, nx, nu])`` ([pair, output, input]) of a
+    differentiable model at N (state, action) pairs, detached.
+
+    A model's own ``step_jacobians(x, u)`` is used where it has one (the cart-pole's analytic derivatives;
+    a finite-difference or surrogate-gradient wrapper's); otherwise ``nx`` autograd backward passes through
+    one batched ``step`` of all N pairs (a model that does not depend on ``x`` or ``u`` gets zeros there).
+    """
+    own = getattr(dynamics, "step_jacobians", None)
+    if own is not None:
+        return own(x, u)
+    n, nx, nu = x.shape[0], x.shape[1], u.shape[1]
+    jac_x = torch.zeros((n, nx, nx), dtype=x.dtype, device=x.device)
+    jac_u = torch.zeros((n, nx, nu), dtype=x.dtype, device=x.device)
+    with torch.enable_grad():
+        x = x.detach().requires_grad_(True)
+        u = u.detach().requires_grad_(True)
+        y = dynamics.step(x, u)
+        if y.requires_grad:
+            for i in range(nx):
+                gx, gu = torch.autograd.grad(y[:, i].sum(), (x, u), retain_graph=i < nx - 1, allow_unused=True)
+                if gx is not None:
+                    jac_x[:, i] = gx
+                if gu is not None:
+                    jac_u[:, i] = gu
+    return jac_x, jac_u
+
+
 def sequence_cost_gradient(
     dynamics: Dynamics, cost: Cost, x0: Tensor, sequences: Tensor, low: Tensor | None, high: Tensor | None
 ) -> tuple[Tensor, Tensor]:
@@ -103,8 +132,9 @@ def sequence_cost_gradient(
     method: equal to backpropagation through the rollout, to float rounding).
 
     One graph-free rollout gives the states; the one-step Jacobians ``∂f/∂x`` and ``∂f/∂u`` of every
-    (sequence, timestep) pair come from ``nx`` backward passes through *one* batched dynamics step over
-    all B·H pairs, and the cost's partial derivatives from one backward pass over the whole trajectories;
+    (sequence, timestep) pair come from :func:`step_jacobians` for all B·H pairs at once (the model's
+    own, e.g. the cart-pole's analytic ones, or ``nx`` backward passes through one batched step), and the
+    cost's partial derivatives from one backward pass over the whole trajectories;
     then ``g_H = ∂C/∂x_H``, ``∂C/∂u_t = ∂C/∂u_t|explicit + J_u,tᵀ g_{t+1}``, ``g_t = ∂C/∂x_t|explicit +
     J_x,tᵀ g_{t+1}``. This takes a few small batched products per timestep instead of a backward pass
     through an H-step graph (faster: ``results/benchmarks/``; :func:`sequence_cost_gradient_autograd`
@@ -130,19 +160,8 @@ def sequence_cost_gradient(
         states = rollout_states(dynamics, x0, bounded)  # [B, H, nx], states[:, t] = x_{t+1}
         nx = states.shape[-1]
         previous = torch.cat((x0.expand(B, 1, nx).to(states), states[:, :-1]), dim=1)  # x_0 .. x_{H-1}
+    jac_x, jac_u = step_jacobians(dynamics, previous.reshape(B * H, nx), bounded.reshape(B * H, nu))
     with torch.enable_grad():
-        x = previous.reshape(B * H, nx).requires_grad_(True)
-        u = bounded.reshape(B * H, nu).requires_grad_(True)
-        y = dynamics.step(x, u)
-        jac_x = torch.zeros((B * H, nx, nx), dtype=states.dtype, device=states.device)  # [pair, out, in]
-        jac_u = torch.zeros((B * H, nx, nu), dtype=states.dtype, device=states.device)
-        if y.requires_grad:
-            for i in range(nx):
-                gx, gu = torch.autograd.grad(y[:, i].sum(), (x, u), retain_graph=i < nx - 1, allow_unused=True)
-                if gx is not None:
-                    jac_x[:, i] = gx
-                if gu is not None:
-                    jac_u[:, i] = gu
         trajectory = states.detach().requires_grad_(True)
         actions = bounded.detach().requires_grad_(True)
         costs = rollout_costs(cost, trajectory, actions, x0)
@@ -238,6 +257,11 @@ class FiniteDifferenceDynamics:
         """The model's rollout (graph-free): states [K, H, nx]."""
         return rollout_states(self.dynamics, x0, actions)
 
+    def step_jacobians(self, x: Tensor, u: Tensor) -> tuple[Tensor, Tensor]:
+        """``(∂f/∂x [K, nx, nx], ∂f/∂u [K, nx, nu])`` by finite differences (:meth:`jacobian`, two batched steps),
+        without autograd: what :func:`~soppi_gym.core.gradients.step_jacobians` takes for whole horizons."""
+        return self.jacobian(x, u, "x")[1], self.jacobian(x, u, "u")[1]
+
     def jacobian(self, x: Tensor, u: Tensor, wrt: str) -> tuple[Tensor, Tensor]:
         """``(f(x, u) [K, nx], ∂f/∂u [K, nx, nu])`` for ``wrt="u"``, or ``(f, ∂f/∂x [K, nx, nx])`` for
         ``wrt="x"``, from one batched step of the K·(n+1) rows (in x's dtype)."""
@@ -322,6 +346,11 @@ class SurrogateGradientDynamics:
             return value
         surrogate = self.gradient_model.step(x, u).to(value.dtype)
         return value + (surrogate - surrogate.detach())
+
+    def step_jacobians(self, x: Tensor, u: Tensor) -> tuple[Tensor, Tensor]:
+        """The surrogate's one-step Jacobians ``(∂g/∂x, ∂g/∂u)`` (:func:`~soppi_gym.core.gradients.step_jacobians`
+        of ``gradient_model``): those :meth:`step` carries, without stepping the true model."""
+        return step_jacobians(self.gradient_model, x, u)
 
     def rollout(self, x0: Tensor, actions: Tensor) -> Tensor:
         """The true model's rollout (graph-free): states [K, H, nx]."""

@@ -91,6 +91,11 @@ class Dynamics(Protocol):
         nx: state size.
         nu: action size.
         differentiable: whether ``step`` can be differentiated by autograd with respect to ``u``.
+
+    Optional methods (not part of the protocol's check): a fused ``rollout(x0 [K, nx], actions [K, H, nu]) ->
+    [K, H, nx]`` equal to repeated steps, and ``step_jacobians(x [N, nx], u [N, nu]) -> (∂f/∂x [N, nx, nx],
+    ∂f/∂u [N, nx, nu])``, the one-step Jacobians :func:`~soppi_gym.core.gradients.step_jacobians` takes
+    instead of ``nx`` autograd backward passes.
     """
 
     nx: int

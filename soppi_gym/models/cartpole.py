@@ -82,6 +82,7 @@ class CartPoleDynamics:
         self._total_mass = p.cart_mass + p.pole_mass
         self._pole_ml = p.pole_mass * p.pole_half_length
         self._constant_cache: dict[tuple, dict[str, Tensor]] = {}
+        self._template_cache: dict[tuple, Tensor] = {}
 
     def _constants(self, like: Tensor) -> dict[str, Tensor]:
         # 0-d tensors of the input's dtype/device: a Python scalar operand costs an extra conversion
@@ -96,6 +97,7 @@ class CartPoleDynamics:
                 "four_l_3": 4.0 * l / 3.0,
                 "friction_den": l * p.pole_mass * mu / M,
                 "total_weight": M * p.gravity,
+                "one": 1.0,
             }
             self._constant_cache[key] = {
                 k: torch.tensor(v, dtype=like.dtype, device=like.device) for k, v in values.items()
@@ -104,13 +106,15 @@ class CartPoleDynamics:
 
     def accelerations(self, x_dot: Tensor, theta: Tensor, theta_dot: Tensor, force: Tensor) -> tuple[Tensor, Tensor]:
         """``(ẍ, θ̈)`` for batches of the state components and force (each shape [K])."""
-        mass_x_acc, theta_acc = self._accelerations(x_dot, theta, theta_dot, force, self._constants(theta))
+        mass_x_acc, theta_acc, _ = self._accelerations(x_dot, theta, theta_dot, force, self._constants(theta))
         return mass_x_acc * self._constants(theta)["inv_mass"], theta_acc
 
     def _accelerations(
         self, x_dot: Tensor, theta: Tensor, theta_dot: Tensor, force: Tensor, c: dict[str, Tensor]
-    ) -> tuple[Tensor, Tensor]:
-        # (M ẍ, θ̈): the integrator folds 1/M into its step, one operation less per timestep
+    ) -> tuple[Tensor, Tensor, tuple]:
+        # (M ẍ, θ̈, parts): the integrator folds 1/M into its step, one operation less per timestep; the parts
+        # (sinθ, cosθ, F + m_p l θ̇² sinθ, P, s = sgn(N_c ẋ), θ̈'s denominator; P and s None without cart friction)
+        # are what step_jacobians reuses
         p = self.params
         M, ml, l, mu = self._total_mass, self._pole_ml, p.pole_half_length, p.cart_friction
         sin, cos = torch.sin(theta), torch.cos(theta)
@@ -135,18 +139,19 @@ class CartPoleDynamics:
             first_num = torch.addcmul(numerator.detach(), sign, cos_weight, value=mu / M)
             check = torch.addcmul(weight * torch.addcmul(denominator, sign, friction_den), sin, first_num, value=-ml)
             sign = sign * torch.sign(check)  # s = sgn(N_c ẋ)
-            theta_acc = torch.addcmul(numerator, sign, cos_weight, value=mu / M) / torch.addcmul(
-                denominator, sign, friction_den
-            )
+            denominator = torch.addcmul(denominator, sign, friction_den)
+            theta_acc = torch.addcmul(numerator, sign, cos_weight, value=mu / M) / denominator
             normal = torch.addcmul(weight, sin, theta_acc, value=-ml)
             x_force = torch.add(force, torch.addcmul(w2_sin, theta_acc, cos, value=-1.0), alpha=ml)
-            return torch.addcmul(x_force, normal, sign, value=-mu), theta_acc
+            parts = (sin, cos, push, weight, sign, denominator)
+            return torch.addcmul(x_force, normal, sign, value=-mu), theta_acc, parts
         theta_acc = numerator / denominator
-        return torch.add(force, torch.addcmul(w2_sin, theta_acc, cos, value=-1.0), alpha=ml), theta_acc
+        x_force = torch.add(force, torch.addcmul(w2_sin, theta_acc, cos, value=-1.0), alpha=ml)
+        return x_force, theta_acc, (sin, cos, push, None, None, denominator)
 
     def _advance(self, x, x_dot, theta, theta_dot, force, out=None, constants=None):
         constants = constants if constants is not None else self._constants(theta)
-        mass_x_acc, theta_acc = self._accelerations(x_dot, theta, theta_dot, force, constants)
+        mass_x_acc, theta_acc, _ = self._accelerations(x_dot, theta, theta_dot, force, constants)
         dt = self.params.dt
         dt_over_mass = dt / self._total_mass
         o = out if out is not None else (None, None, None, None)
@@ -170,6 +175,89 @@ class CartPoleDynamics:
         inductor vectorise the step (interleaved [K, 4] loads and stores compile to scalar loops, several
         times slower)."""
         return torch.stack(self._advance(*x.unbind(1), u[:, 0]), dim=0).T
+
+    def step_jacobians(self, x: Tensor, u: Tensor) -> tuple[Tensor, Tensor]:
+        """The one-step Jacobians ``(∂f/∂x [N, 4, 4], ∂f/∂u [N, 4, 1])`` of :meth:`step` at ``x`` [N, 4] and
+        ``u`` [N, 1] ([pair, output, input]), analytic: the derivatives of Florian's θ̈ and M ẍ below, with the
+        contact sign s held fixed (it is piecewise constant, as autograd's zero gradient of ``sign`` has it).
+
+        Equal to autograd through :meth:`step` to float rounding (tests/test_cartpole.py), ~30 elementwise
+        operations over all N pairs instead of 4 backward passes (results/benchmarks/posterior_soppi.txt):
+        :func:`~soppi_gym.core.gradients.sequence_cost_gradient` uses it for all K·H (sequence, timestep) pairs
+        of a horizon. With N = θ̈'s numerator, D its denominator, P = M g − m_p l θ̇² cosθ and N_c = P − m_p l
+        sinθ θ̈:
+
+            ∂θ̈ = (∂N − θ̈ ∂D) / D,   M ∂ẍ = ∂F + m_p l ∂(θ̇² sinθ − θ̈ cosθ) − μ_c s ∂N_c.
+        """
+        p = self.params
+        M, ml, mu = self._total_mass, self._pole_ml, p.cart_friction
+        lm = p.pole_half_length * p.pole_mass / M
+        dt, dt_over_mass = p.dt, p.dt / M
+        with torch.no_grad():
+            # contiguous components: elementwise ops over strided columns of [N, 4] are several times slower
+            _, x_dot, theta, w = x.detach().T.contiguous().unbind(0)
+            force = u.detach()[:, 0].contiguous()
+            _, theta_acc, (sin, cos, push, weight, sign, denominator) = self._accelerations(
+                x_dot, theta, w, force, self._constants(theta)
+            )
+            w_sin, w_cos = w * sin, w * cos
+            if sign is None:  # no cart friction: the terms below with μ s vanish
+                w_lever_cos, w_lever_sin, pushed, lever_cos, lever_sin = w_cos, w_sin, push, cos, sin
+            else:
+                w_lever_cos = torch.addcmul(w_cos, sign, w_sin, value=-mu)  # θ̇ (cosθ − μ s sinθ)
+                w_lever_sin = torch.addcmul(w_sin, sign, w_cos, value=mu)  # θ̇ (sinθ + μ s cosθ)
+                pushed = torch.addcmul(push, sign, weight, value=-mu)  # F + m_p l θ̇² sinθ − μ s P
+                lever_cos = torch.addcmul(cos, sign, sin, value=-mu)  # cosθ − μ s sinθ
+                lever_sin = torch.addcmul(sin, sign, cos, value=mu)  # sinθ + μ s cosθ
+            # θ̈ = N / D; the partials of N and D (∂P/∂θ = m_p l θ̇² sinθ, ∂P/∂θ̇ = −2 m_p l θ̇ cosθ):
+            #   ∂N/∂θ = g cosθ + sinθ (F + m_p l θ̇² sinθ − μ s P)/M − (m_p l/M) θ̇ cosθ · θ̇ (cosθ − μ s sinθ)
+            #   ∂N/∂θ̇ = −(2 m_p l/M) cosθ · θ̇ (sinθ + μ s cosθ) − μ_p/(m_p l),   ∂N/∂F = −cosθ/M
+            #   ∂D/∂θ = (l m_p/M) sinθ (2 cosθ − μ s)
+            n_theta = torch.addcmul(cos * p.gravity, sin, pushed, value=1.0 / M)
+            n_theta.addcmul_(w_cos, w_lever_cos, value=-ml / M)
+            n_w = (cos * w_lever_sin).mul_(-2.0 * ml / M)
+            if p.pole_friction:
+                n_w.sub_(p.pole_friction / ml)
+            d_theta = cos * (2.0 * lm) if sign is None else torch.add(cos * (2.0 * lm), sign, alpha=-lm * mu)
+            inv_d = denominator.reciprocal()
+            acc_theta = n_theta.addcmul_(theta_acc, d_theta.mul_(sin), value=-1.0).mul_(inv_d)  # ∂θ̈/∂θ
+            acc_w = n_w.mul_(inv_d)  # ∂θ̈/∂θ̇
+            acc_force = (cos * inv_d).mul_(-1.0 / M)  # ∂θ̈/∂F
+            # M ẍ = F + m_p l θ̇² sinθ − μ s P − m_p l θ̈ (cosθ − μ s sinθ):
+            #   M ∂ẍ/∂θ = m_p l [θ̇² (cosθ − μ s sinθ) + θ̈ (sinθ + μ s cosθ) − (cosθ − μ s sinθ) ∂θ̈/∂θ]
+            #   M ∂ẍ/∂θ̇ = m_p l [2 θ̇ (sinθ + μ s cosθ) − (cosθ − μ s sinθ) ∂θ̈/∂θ̇]
+            #   M ∂ẍ/∂F = 1 − m_p l (cosθ − μ s sinθ) ∂θ̈/∂F
+            mx_theta = (w * w_lever_cos).addcmul_(theta_acc, lever_sin).addcmul_(lever_cos, acc_theta, value=-1.0)
+            mx_w = torch.addcmul(w_lever_sin * 2.0, lever_cos, acc_w, value=-1.0)
+            mx_force = torch.addcmul(self._constants(theta)["one"], lever_cos, acc_force, value=-ml)
+            n = x.shape[0]
+            jac_x = self._jacobian_template(x).expand(n, 4, 4).contiguous()
+            jac_u = torch.zeros((n, 4, 1), dtype=x.dtype, device=x.device)
+            # rows 1 and 3, the velocities (the same under both integrators): ẋ' = ẋ + dt ẍ, θ̇' = θ̇ + dt θ̈
+            torch.mul(mx_theta, ml * dt_over_mass, out=jac_x[:, 1, 2])
+            torch.mul(mx_w, ml * dt_over_mass, out=jac_x[:, 1, 3])
+            torch.mul(acc_theta, dt, out=jac_x[:, 3, 2])
+            torch.add(self._constants(theta)["one"], acc_w, alpha=dt, out=jac_x[:, 3, 3])
+            torch.mul(mx_force, dt_over_mass, out=jac_u[:, 1, 0])
+            torch.mul(acc_force, dt, out=jac_u[:, 3, 0])
+            # rows 0 and 2, the positions: x' = x + dt ẋ (explicit Euler, in the template) or x + dt ẋ'
+            if p.integrator != "euler":
+                jac_x[:, 0].add_(jac_x[:, 1], alpha=dt)
+                jac_x[:, 2].add_(jac_x[:, 3], alpha=dt)
+                jac_u[:, 0].add_(jac_u[:, 1], alpha=dt)
+                jac_u[:, 2].add_(jac_u[:, 3], alpha=dt)
+        return jac_x, jac_u
+
+    def _jacobian_template(self, like: Tensor) -> Tensor:
+        # ∂f/∂x's constant entries [4, 4]: the identity, and dt from the velocities into the positions under explicit
+        # Euler (semi-implicit Euler adds its position rows from the velocity rows)
+        key = (like.dtype, like.device)
+        if key not in self._template_cache:
+            template = torch.eye(4, dtype=like.dtype, device=like.device)
+            if self.params.integrator == "euler":
+                template[0, 1] = template[2, 3] = self.params.dt
+            self._template_cache[key] = template
+        return self._template_cache[key]
 
     def rollout(self, x0: Tensor, actions: Tensor) -> Tensor:
         """States after each action. Shapes: ``x0`` [K, 4], ``actions`` [K, H, 1] -> [K, H, 4].
