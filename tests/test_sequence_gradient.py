@@ -116,3 +116,11 @@ def test_surrogate_and_finite_difference_jacobians_are_those_autograd_took():
         jac_x, jac_u = wrapper.step_jacobians(x, u)
         ref_x, ref_u = step_jacobians(_AutogradOnly(wrapper), x, u)
         assert torch.equal(jac_x, ref_x) and torch.equal(jac_u, ref_u), type(wrapper).__name__
+
+
+def test_cartpole_jacobians_refuse_bad_shapes_by_name():
+    model = CartPoleDynamics()
+    with pytest.raises(ValueError, match=r"x must have shape \[N, 4\]"):
+        model.step_jacobians(torch.zeros(5, 3), torch.zeros(5, 1))
+    with pytest.raises(ValueError, match=r"u must have shape \[N, 1\]"):
+        model.step_jacobians(torch.zeros(5, 4), torch.zeros(4, 1))

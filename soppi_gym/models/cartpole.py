@@ -181,7 +181,7 @@ class CartPoleDynamics:
         ``u`` [N, 1] ([pair, output, input]), analytic: the derivatives of Florian's θ̈ and M ẍ below, with the
         contact sign s held fixed (it is piecewise constant, as autograd's zero gradient of ``sign`` has it).
 
-        Equal to autograd through :meth:`step` to float rounding (tests/test_cartpole.py), ~30 elementwise
+        Equal to autograd through :meth:`step` to float rounding (tests/test_sequence_gradient.py), ~40 elementwise
         operations over all N pairs instead of 4 backward passes (results/benchmarks/posterior_soppi.txt):
         :func:`~soppi_gym.core.gradients.sequence_cost_gradient` uses it for all K·H (sequence, timestep) pairs
         of a horizon. With N = θ̈'s numerator, D its denominator, P = M g − m_p l θ̇² cosθ and N_c = P − m_p l
@@ -189,6 +189,10 @@ class CartPoleDynamics:
 
             ∂θ̈ = (∂N − θ̈ ∂D) / D,   M ∂ẍ = ∂F + m_p l ∂(θ̇² sinθ − θ̈ cosθ) − μ_c s ∂N_c.
         """
+        if x.dim() != 2 or x.shape[1] != 4:
+            raise ValueError(f"x must have shape [N, 4], got {list(x.shape)}")
+        if u.shape != (x.shape[0], 1):
+            raise ValueError(f"u must have shape [N, 1] = [{x.shape[0]}, 1], got {list(u.shape)}")
         p = self.params
         M, ml, mu = self._total_mass, self._pole_ml, p.cart_friction
         lm = p.pole_half_length * p.pole_mass / M
