@@ -67,6 +67,9 @@ def main() -> None:
     big = records(cart, "agent.num_samples=16384,agent=mppi,*")
     n, delta, p = paired_p_worse(post, big, "mse_theta")
     print(f"| Posterior SOPPI K = 64, ε = 0.03 vs MPPI K = 16384 | {n} | {delta:+.3f} | {p:.2g} |")
+    mppi500 = records(cart, "agent.num_samples=500,agent=mppi,*")  # less time per step than the posterior's K = 64
+    n, delta, p = paired_p_worse(post, mppi500, "mse_theta")
+    print(f"| Posterior SOPPI K = 64, ε = 0.03 vs MPPI K = 500 | {n} | {delta:+.3f} | {p:.2g} |")
 
 
 if __name__ == "__main__":
