@@ -159,8 +159,9 @@ def sequence_cost_gradient(
         bounded = clamp_actions(sequences.detach(), low, high)
         states = rollout_states(dynamics, x0, bounded)  # [B, H, nx], states[:, t] = x_{t+1}
         nx = states.shape[-1]
-        previous = torch.cat((x0.expand(B, 1, nx).to(states), states[:, :-1]), dim=1)  # x_0 .. x_{H-1}
-    jac_x, jac_u = step_jacobians(dynamics, previous.reshape(B * H, nx), bounded.reshape(B * H, nu))
+        # the (sequence, timestep) pairs time-major, x_0 .. x_{H-1}: each timestep's Jacobians one contiguous block
+        previous = torch.cat((x0.expand(1, B, nx).to(states), states.transpose(0, 1)[:-1]), dim=0)  # [H, B, nx]
+    jac_x, jac_u = step_jacobians(dynamics, previous.view(H * B, nx), bounded.transpose(0, 1).reshape(H * B, nu))
     with torch.enable_grad():
         trajectory = states.detach().requires_grad_(True)
         actions = bounded.detach().requires_grad_(True)
@@ -170,17 +171,18 @@ def sequence_cost_gradient(
             grad_states, grad_actions = torch.autograd.grad(costs.sum(), (trajectory, actions), allow_unused=True)
     grad_states = torch.zeros_like(states) if grad_states is None else grad_states
     grad = torch.zeros_like(bounded) if grad_actions is None else grad_actions.clone()
-    # the backward recursion over time; adjoints[:, t] = g_{t+1} = dC/dx_{t+1}
-    jac_x_t = jac_x.view(B, H, nx, nx).transpose(-1, -2).unbind(1)  # J_xᵀ per timestep, each [B, nx, nx]
-    explicit = grad_states.unsqueeze(-1).unbind(1)  # ∂C/∂x_{t+1} explicit, each [B, nx, 1]
-    adjoints = torch.empty((B, H, nx, 1), dtype=states.dtype, device=states.device)
-    rows = adjoints.unbind(1)
+    # the backward recursion over time in row-vector form, gᵀ_t = ∂C/∂x_t|explicitᵀ + gᵀ_{t+1} J_x,t, so that each
+    # step multiplies by a contiguous [B, nx, nx] block (no transpose); adjoints[t] = gᵀ_{t+1} = dC/dx_{t+1}ᵀ
+    jac_x_t = jac_x.view(H, B, nx, nx).unbind(0)
+    explicit = grad_states.transpose(0, 1).unsqueeze(2).contiguous().unbind(0)  # each [B, 1, nx]
+    adjoints = torch.empty((H, B, 1, nx), dtype=states.dtype, device=states.device)
+    rows = adjoints.unbind(0)
     adjoint = explicit[H - 1]
     rows[H - 1].copy_(adjoint)
     for t in range(H - 1, 0, -1):
-        adjoint = torch.baddbmm(explicit[t - 1], jac_x_t[t], adjoint, out=rows[t - 1])
-    # all the action gradients at once: ∂C/∂u_t = explicit + J_u,tᵀ g_{t+1}
-    grad += torch.matmul(jac_u.view(B, H, nx, nu).transpose(-1, -2), adjoints).squeeze(-1)
+        adjoint = torch.baddbmm(explicit[t - 1], adjoint, jac_x_t[t], out=rows[t - 1])
+    # all the action gradients at once: ∂C/∂u_tᵀ = explicitᵀ + gᵀ_{t+1} J_u,t
+    grad += torch.matmul(adjoints, jac_u.view(H, B, nx, nu)).squeeze(2).transpose(0, 1)
     grad = torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
     return costs.detach(), grad
 
