@@ -102,12 +102,14 @@ def step_jacobians(dynamics: Dynamics, x: Tensor, u: Tensor) -> tuple[Tensor, Te
     differentiable model at N (state, action) pairs, detached.
 
     A model's own ``step_jacobians(x, u)`` is used where it has one (the cart-pole's analytic derivatives;
-    a finite-difference or surrogate-gradient wrapper's); otherwise ``nx`` autograd backward passes through
-    one batched ``step`` of all N pairs (a model that does not depend on ``x`` or ``u`` gets zeros there).
+    a finite-difference or surrogate-gradient wrapper's), with ``x`` and ``u`` as given (any strides);
+    otherwise ``nx`` autograd backward passes through one batched ``step`` of all N pairs, on contiguous
+    copies (a model that does not depend on ``x`` or ``u`` gets zeros there).
     """
     own = getattr(dynamics, "step_jacobians", None)
     if own is not None:
         return own(x, u)
+    x, u = x.contiguous(), u.contiguous()
     n, nx, nu = x.shape[0], x.shape[1], u.shape[1]
     jac_x = torch.zeros((n, nx, nx), dtype=x.dtype, device=x.device)
     jac_u = torch.zeros((n, nx, nu), dtype=x.dtype, device=x.device)
@@ -159,9 +161,14 @@ def sequence_cost_gradient(
         bounded = clamp_actions(sequences.detach(), low, high)
         states = rollout_states(dynamics, x0, bounded)  # [B, H, nx], states[:, t] = x_{t+1}
         nx = states.shape[-1]
-        # the (sequence, timestep) pairs time-major, x_0 .. x_{H-1}: each timestep's Jacobians one contiguous block
-        previous = torch.cat((x0.expand(1, B, nx).to(states), states.transpose(0, 1)[:-1]), dim=0)  # [H, B, nx]
-    jac_x, jac_u = step_jacobians(dynamics, previous.view(H * B, nx), bounded.transpose(0, 1).reshape(H * B, nu))
+        # the states x_0 .. x_{H-1} the actions act on, as [H·B, nx] (sequence, timestep) pairs, time-major (each
+        # timestep's Jacobians one contiguous block) and component-major in memory (a model's elementwise
+        # step_jacobians reads each state component as one contiguous row)
+        components = torch.empty((nx, H, B), dtype=states.dtype, device=states.device)
+        components[:, 0] = x0.to(states).unsqueeze(-1)
+        components[:, 1:] = states[:, :-1].permute(2, 1, 0)
+        previous = components.view(nx, H * B).T
+    jac_x, jac_u = step_jacobians(dynamics, previous, bounded.transpose(0, 1).reshape(H * B, nu))
     with torch.enable_grad():
         trajectory = states.detach().requires_grad_(True)
         actions = bounded.detach().requires_grad_(True)
@@ -262,6 +269,7 @@ class FiniteDifferenceDynamics:
     def step_jacobians(self, x: Tensor, u: Tensor) -> tuple[Tensor, Tensor]:
         """``(∂f/∂x [K, nx, nx], ∂f/∂u [K, nx, nu])`` by finite differences (:meth:`jacobian`, two batched steps),
         without autograd: what :func:`~soppi_gym.core.gradients.step_jacobians` takes for whole horizons."""
+        x, u = x.contiguous(), u.contiguous()
         return self.jacobian(x, u, "x")[1], self.jacobian(x, u, "u")[1]
 
     def jacobian(self, x: Tensor, u: Tensor, wrt: str) -> tuple[Tensor, Tensor]:
