@@ -124,3 +124,33 @@ def test_cartpole_jacobians_refuse_bad_shapes_by_name():
         model.step_jacobians(torch.zeros(5, 3), torch.zeros(5, 1))
     with pytest.raises(ValueError, match=r"u must have shape \[N, 1\]"):
         model.step_jacobians(torch.zeros(5, 4), torch.zeros(4, 1))
+
+
+class _WeakMotor(CartPoleDynamics):
+    """A subclass that changes the dynamics (half the force) but not their Jacobians."""
+
+    def step(self, x, u):
+        return super().step(x, 0.5 * u)
+
+    rollout = None
+
+
+def test_a_subclass_that_overrides_step_is_differentiated_through_its_own_step():
+    torch.manual_seed(4)
+    model, cost = _WeakMotor(), cartpole_swingup_cost()
+    x0 = torch.tensor([0.1, 0.2, 2.5, -0.5], dtype=torch.float64)
+    sequences = 3.0 * torch.randn(2, 20, 1, dtype=torch.float64)
+    _, grad = sequence_cost_gradient(model, cost, x0, sequences, None, None)
+    _, ref = sequence_cost_gradient_autograd(model, cost, x0, sequences, None, None)
+    torch.testing.assert_close(grad, ref, rtol=1e-9, atol=1e-9)
+
+
+def test_jacobians_of_a_non_differentiable_model_are_refused_by_name():
+    class Simulator:
+        nx, nu, differentiable = 2, 1, False
+
+        def step(self, x, u):
+            return x
+
+    with pytest.raises(ValueError, match="dynamics must be differentiable"):
+        step_jacobians(Simulator(), torch.zeros(3, 2), torch.zeros(3, 1))

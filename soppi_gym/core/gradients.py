@@ -97,16 +97,40 @@ class AutogradGradient:
         return torch.zeros_like(u) if grad is None else grad  # a missing gradient is a zero gradient
 
 
+def _own_step_jacobians(dynamics: Dynamics):
+    # the model's step_jacobians, or None where it has none or where step is overridden below its definition
+    own = getattr(dynamics, "step_jacobians", None)
+    if own is None or "step" in getattr(dynamics, "__dict__", {}):
+        return None
+    mro = type(dynamics).__mro__
+    defines_step = next((c for c in mro if "step" in vars(c)), None)
+    defines_jacobians = next((c for c in mro if "step_jacobians" in vars(c)), None)
+    if defines_step is not None and defines_jacobians is not None and defines_step is not defines_jacobians \
+            and issubclass(defines_step, defines_jacobians):
+        return None
+    return own
+
+
 def step_jacobians(dynamics: Dynamics, x: Tensor, u: Tensor) -> tuple[Tensor, Tensor]:
     """The one-step Jacobians ``(∂f/∂x [N, nx, nx], ∂f/∂u [N, nx, nu])`` ([pair, output, input]) of a
     differentiable model at N (state, action) pairs, detached.
 
     A model's own ``step_jacobians(x, u)`` is used where it has one (the cart-pole's analytic derivatives;
-    a finite-difference or surrogate-gradient wrapper's), with ``x`` and ``u`` as given (any strides);
-    otherwise ``nx`` autograd backward passes through one batched ``step`` of all N pairs, on contiguous
-    copies (a model that does not depend on ``x`` or ``u`` gets zeros there).
+    a finite-difference or surrogate-gradient wrapper's), with ``x`` and ``u`` as given (any strides), unless
+    its ``step`` is overridden below the class that defines ``step_jacobians`` (a subclass that changes the
+    dynamics but not their derivatives) or it sets ``step_jacobians = None``. Otherwise ``nx`` autograd
+    backward passes through one batched ``step`` of all N pairs, on contiguous copies (a model that does not
+    depend on ``x`` or ``u`` gets zeros there).
+
+    Raises:
+        ValueError: naming ``dynamics`` when it is not differentiable (``dynamics.differentiable`` is False).
     """
-    own = getattr(dynamics, "step_jacobians", None)
+    if not getattr(dynamics, "differentiable", False):
+        raise ValueError(
+            f"dynamics must be differentiable to take its Jacobians ({type(dynamics).__name__}.differentiable is "
+            "False); wrap a simulator in FiniteDifferenceDynamics or SurrogateGradientDynamics"
+        )
+    own = _own_step_jacobians(dynamics)
     if own is not None:
         return own(x, u)
     x, u = x.contiguous(), u.contiguous()
@@ -267,8 +291,9 @@ class FiniteDifferenceDynamics:
         return rollout_states(self.dynamics, x0, actions)
 
     def step_jacobians(self, x: Tensor, u: Tensor) -> tuple[Tensor, Tensor]:
-        """``(∂f/∂x [K, nx, nx], ∂f/∂u [K, nx, nu])`` by finite differences (:meth:`jacobian`, two batched steps),
-        without autograd: what :func:`~soppi_gym.core.gradients.step_jacobians` takes for whole horizons."""
+        """``(∂f/∂x [N, nx, nx], ∂f/∂u [N, nx, nu])`` at ``x`` [N, nx], ``u`` [N, nu] by finite differences
+        (:meth:`jacobian`, two batched steps), without autograd: what
+        :func:`~soppi_gym.core.gradients.step_jacobians` takes for whole horizons."""
         x, u = x.contiguous(), u.contiguous()
         return self.jacobian(x, u, "x")[1], self.jacobian(x, u, "u")[1]
 

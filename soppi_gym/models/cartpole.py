@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import torch
 from torch import Tensor
@@ -62,6 +62,16 @@ class CartPoleParams:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if self.integrator not in ("euler", "semi_implicit_euler"):
             raise ValueError(f"integrator must be 'euler' or 'semi_implicit_euler', got {self.integrator!r}")
+
+
+class _AccelerationParts(NamedTuple):
+    # the intermediate terms of CartPoleDynamics._accelerations that step_jacobians reuses (each [K])
+    sin: Tensor
+    cos: Tensor
+    push: Tensor  # F + m_p l θ̇² sinθ
+    weight: Tensor | None  # P = M g − m_p l θ̇² cosθ (None without cart friction)
+    sign: Tensor | None  # s = sgn(N_c ẋ) (None without cart friction)
+    denominator: Tensor  # θ̈'s denominator, with the friction term
 
 
 class CartPoleDynamics:
@@ -111,10 +121,9 @@ class CartPoleDynamics:
 
     def _accelerations(
         self, x_dot: Tensor, theta: Tensor, theta_dot: Tensor, force: Tensor, c: dict[str, Tensor]
-    ) -> tuple[Tensor, Tensor, tuple]:
-        # (M ẍ, θ̈, parts): the integrator folds 1/M into its step, one operation less per timestep; the parts
-        # (sinθ, cosθ, F + m_p l θ̇² sinθ, P, s = sgn(N_c ẋ), θ̈'s denominator; P and s None without cart friction)
-        # are what step_jacobians reuses
+    ) -> tuple[Tensor, Tensor, _AccelerationParts]:
+        # (M ẍ, θ̈, parts): the integrator folds 1/M into its step, one operation less per timestep; the parts are
+        # what step_jacobians reuses
         p = self.params
         M, ml, l, mu = self._total_mass, self._pole_ml, p.pole_half_length, p.cart_friction
         sin, cos = torch.sin(theta), torch.cos(theta)
@@ -143,11 +152,11 @@ class CartPoleDynamics:
             theta_acc = torch.addcmul(numerator, sign, cos_weight, value=mu / M) / denominator
             normal = torch.addcmul(weight, sin, theta_acc, value=-ml)
             x_force = torch.add(force, torch.addcmul(w2_sin, theta_acc, cos, value=-1.0), alpha=ml)
-            parts = (sin, cos, push, weight, sign, denominator)
+            parts = _AccelerationParts(sin, cos, push, weight, sign, denominator)
             return torch.addcmul(x_force, normal, sign, value=-mu), theta_acc, parts
         theta_acc = numerator / denominator
         x_force = torch.add(force, torch.addcmul(w2_sin, theta_acc, cos, value=-1.0), alpha=ml)
-        return x_force, theta_acc, (sin, cos, push, None, None, denominator)
+        return x_force, theta_acc, _AccelerationParts(sin, cos, push, None, None, denominator)
 
     def _advance(self, x, x_dot, theta, theta_dot, force, out=None, constants=None):
         constants = constants if constants is not None else self._constants(theta)
@@ -184,10 +193,10 @@ class CartPoleDynamics:
         Equal to autograd through :meth:`step` to float rounding (tests/test_sequence_gradient.py), ~40 elementwise
         operations over all N pairs instead of 4 backward passes (results/benchmarks/posterior_soppi.txt):
         :func:`~soppi_gym.core.gradients.sequence_cost_gradient` uses it for all K·H (sequence, timestep) pairs
-        of a horizon. With N = θ̈'s numerator, D its denominator, P = M g − m_p l θ̇² cosθ and N_c = P − m_p l
+        of a horizon. With A = θ̈'s numerator, D its denominator, P = M g − m_p l θ̇² cosθ and N_c = P − m_p l
         sinθ θ̈:
 
-            ∂θ̈ = (∂N − θ̈ ∂D) / D,   M ∂ẍ = ∂F + m_p l ∂(θ̇² sinθ − θ̈ cosθ) − μ_c s ∂N_c.
+            ∂θ̈ = (∂A − θ̈ ∂D) / D,   M ∂ẍ = ∂F + m_p l ∂(θ̇² sinθ − θ̈ cosθ) − μ_c s ∂N_c.
         """
         if x.dim() != 2 or x.shape[1] != 4:
             raise ValueError(f"x must have shape [N, 4], got {list(x.shape)}")
@@ -213,9 +222,9 @@ class CartPoleDynamics:
                 pushed = torch.addcmul(push, sign, weight, value=-mu)  # F + m_p l θ̇² sinθ − μ s P
                 lever_cos = torch.addcmul(cos, sign, sin, value=-mu)  # cosθ − μ s sinθ
                 lever_sin = torch.addcmul(sin, sign, cos, value=mu)  # sinθ + μ s cosθ
-            # θ̈ = N / D; the partials of N and D (∂P/∂θ = m_p l θ̇² sinθ, ∂P/∂θ̇ = −2 m_p l θ̇ cosθ):
-            #   ∂N/∂θ = g cosθ + sinθ (F + m_p l θ̇² sinθ − μ s P)/M − (m_p l/M) θ̇ cosθ · θ̇ (cosθ − μ s sinθ)
-            #   ∂N/∂θ̇ = −(2 m_p l/M) cosθ · θ̇ (sinθ + μ s cosθ) − μ_p/(m_p l),   ∂N/∂F = −cosθ/M
+            # θ̈ = A / D; the partials of A and D (∂P/∂θ = m_p l θ̇² sinθ, ∂P/∂θ̇ = −2 m_p l θ̇ cosθ):
+            #   ∂A/∂θ = g cosθ + sinθ (F + m_p l θ̇² sinθ − μ s P)/M − (m_p l/M) θ̇ cosθ · θ̇ (cosθ − μ s sinθ)
+            #   ∂A/∂θ̇ = −(2 m_p l/M) cosθ · θ̇ (sinθ + μ s cosθ) − μ_p/(m_p l),   ∂A/∂F = −cosθ/M
             #   ∂D/∂θ = (l m_p/M) sinθ (2 cosθ − μ s)
             n_theta = torch.addcmul(cos * p.gravity, sin, pushed, value=1.0 / M)
             n_theta.addcmul_(w_cos, w_lever_cos, value=-ml / M)
