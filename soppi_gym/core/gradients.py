@@ -105,10 +105,9 @@ def _own_step_jacobians(dynamics: Dynamics):
     mro = type(dynamics).__mro__
     defines_step = next((c for c in mro if "step" in vars(c)), None)
     defines_jacobians = next((c for c in mro if "step_jacobians" in vars(c)), None)
-    if defines_step is not None and defines_jacobians is not None and defines_step is not defines_jacobians \
-            and issubclass(defines_step, defines_jacobians):
-        return None
-    return own
+    overridden = None not in (defines_step, defines_jacobians) and defines_step is not defines_jacobians \
+        and issubclass(defines_step, defines_jacobians)
+    return None if overridden else own
 
 
 def step_jacobians(dynamics: Dynamics, x: Tensor, u: Tensor) -> tuple[Tensor, Tensor]:

@@ -210,8 +210,9 @@ class CartPoleDynamics:
             # contiguous components: elementwise ops over strided columns of [N, 4] are several times slower
             _, x_dot, theta, w = x.detach().T.contiguous().unbind(0)
             force = u.detach()[:, 0].contiguous()
+            constants = self._constants(theta)
             _, theta_acc, (sin, cos, push, weight, sign, denominator) = self._accelerations(
-                x_dot, theta, w, force, self._constants(theta)
+                x_dot, theta, w, force, constants
             )
             w_sin, w_cos = w * sin, w * cos
             if sign is None:  # no cart friction: the terms below with μ s vanish
@@ -242,7 +243,7 @@ class CartPoleDynamics:
             #   M ∂ẍ/∂F = 1 − m_p l (cosθ − μ s sinθ) ∂θ̈/∂F
             mx_theta = (w * w_lever_cos).addcmul_(theta_acc, lever_sin).addcmul_(lever_cos, acc_theta, value=-1.0)
             mx_w = torch.addcmul(w_lever_sin * 2.0, lever_cos, acc_w, value=-1.0)
-            mx_force = torch.addcmul(self._constants(theta)["one"], lever_cos, acc_force, value=-ml)
+            mx_force = torch.addcmul(constants["one"], lever_cos, acc_force, value=-ml)
             n = x.shape[0]
             jac_x = self._jacobian_template(x).expand(n, 4, 4).contiguous()
             jac_u = torch.zeros((n, 4, 1), dtype=x.dtype, device=x.device)
@@ -250,7 +251,7 @@ class CartPoleDynamics:
             torch.mul(mx_theta, ml * dt_over_mass, out=jac_x[:, 1, 2])
             torch.mul(mx_w, ml * dt_over_mass, out=jac_x[:, 1, 3])
             torch.mul(acc_theta, dt, out=jac_x[:, 3, 2])
-            torch.add(self._constants(theta)["one"], acc_w, alpha=dt, out=jac_x[:, 3, 3])
+            torch.add(constants["one"], acc_w, alpha=dt, out=jac_x[:, 3, 3])
             torch.mul(mx_force, dt_over_mass, out=jac_u[:, 1, 0])
             torch.mul(acc_force, dt, out=jac_u[:, 3, 0])
             # rows 0 and 2, the positions: x' = x + dt ẋ (explicit Euler, in the template) or x + dt ẋ'
