@@ -10,9 +10,11 @@
 #   bash results/walker_10s/run.sh sweep 1 3 5 7 9 11 #   so a partial sweep has every row paired (two of these use two cores)
 #   ROWS=equal_k bash results/walker_10s/run.sh sweep 1 2 3  # only the equal-K rows (ROWS=equal_time: MPPI K = 192)
 #   bash results/walker_10s/run.sh report             # the reports from whatever has finished
-# Records go to $RUNS (default results/walker_10s/runs, git-ignored); only the reports are committed.
+# Records go to $RUNS (default results/walker_10s/runs, git-ignored: ~0.75 MB each, and gone on a fresh checkout).
+# Each finished run also joins finished_runs.jsonl (ledger.py: its metrics and identity, one line, committed), and
+# the sweep skips a run that file holds with the identity it would have, so the sweep spans sessions and machines.
 source "$(dirname "$0")/../run_common.sh"
-RUNS=${RUNS:-results/walker_10s/runs}
+export RUNS=${RUNS:-results/walker_10s/runs}  # ledger.py reads it too
 OUT=results/walker_10s
 PART=${1:-report}
 shift || true
@@ -24,23 +26,33 @@ if [[ $PART == tune ]]; then
     hydra.launcher.n_jobs=1 hydra.sweep.dir=$RUNS/tune
 fi
 
+# one app run (terrain seed agent K), unless the ledger holds it; its record then joins the ledger
+run_once() {
+  local overrides=("${common[@]}" env=$1 seed=$2 agent=$3 agent.num_samples=$4) held=0
+  $PY $OUT/ledger.py has "${overrides[@]}" || held=$?
+  if [[ $held == 0 ]]; then return; fi
+  if [[ $held != 1 ]]; then exit "$held"; fi  # 2: the ledger is unreadable
+  $RUN -m soppi_gym "${overrides[@]}" hydra.sweep.dir=$RUNS/$1
+  $PY $OUT/ledger.py update
+}
+
 if [[ $PART == sweep ]]; then
   ROWS=${ROWS:-all}  # all | equal_k (MPPI, SOPPI, Posterior SOPPI at K = 64) | equal_time (MPPI at K = 192)
   for seed in "$@"; do
     for terrain in walker2d_stairs walker2d; do
-      d=$RUNS/$terrain
       if [[ $ROWS == all || $ROWS == equal_k ]]; then
-        $RUN -m soppi_gym "${common[@]}" env=$terrain seed=$seed agent=mppi,soppi,posterior_soppi agent.num_samples=64 \
-          hydra.sweep.dir=$d
+        for agent in mppi soppi posterior_soppi; do run_once $terrain "$seed" $agent 64; done
       fi
       if [[ $ROWS == all || $ROWS == equal_time ]]; then
-        $RUN -m soppi_gym "${common[@]}" env=$terrain seed=$seed agent=mppi agent.num_samples=192 hydra.sweep.dir=$d
+        run_once $terrain "$seed" mppi 192
       fi
     done
   done
 fi
 
 if [[ $PART == report ]]; then
+  $PY $OUT/ledger.py update  # the records under $RUNS join the ledger (summary.md's source)
+  # the full reports (report.md, figures) read the records themselves: only those on this machine's disk
   # the reports' default comparisons (SOPPI against each other row); summary.py pairs the rows this page compares
   # and leaves out those not run yet
   for terrain in walker2d_stairs walker2d; do
