@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_module
 
+from soppi_gym.envs.defaults import cartpole_swingup as cartpole_defaults
 from soppi_gym.experiments.app import run_experiment
 
 REPO = Path(__file__).resolve().parents[1]
@@ -77,6 +78,28 @@ def test_holds_matches_the_identity_the_app_would_give_the_run(two_runs, tmp_pat
     assert not ledger.holds([*TINY, "seed=0"], tmp_path / "missing.jsonl")
 
 
+def test_holds_needs_the_same_planner_config_not_only_the_identity(two_runs, tmp_path, monkeypatch):
+    # a value the task's Python defaults fill in (the config leaves λ null) changes no identity, yet another run
+    runs = _copy_runs(two_runs, tmp_path)
+    path = tmp_path / "finished_runs.jsonl"
+    ledger.update(runs, path)
+    before = ledger.fingerprint_of([*TINY, "seed=0"])
+    monkeypatch.setitem(cartpole_defaults.EVERY_PLANNER, "temperature", 5.0)
+    after = ledger.fingerprint_of([*TINY, "seed=0"])
+    assert after[0] == before[0] and after[1] != before[1]
+    assert not ledger.holds([*TINY, "seed=0"], path)
+
+
+def test_has_exits_2_on_any_failure_not_1(tmp_path, monkeypatch, capsys):
+    # exit 1 tells run.sh "not held: run it"; a bad override or an unreadable ledger must stop the sweep instead
+    assert ledger.main(["has", *TINY, "agent=no_such_agent"]) == 2
+    assert "error" in capsys.readouterr().err
+    bad = tmp_path / "finished_runs.jsonl"
+    bad.write_text("not json\n")
+    monkeypatch.setattr(ledger, "LEDGER", bad)
+    assert ledger.main(["has", *TINY, "seed=0"]) == 2
+
+
 def test_update_refuses_a_record_whose_metrics_differ_from_the_ledgers_run(two_runs, tmp_path):
     runs = _copy_runs(two_runs, tmp_path)
     path = tmp_path / "finished_runs.jsonl"
@@ -107,6 +130,23 @@ def test_update_refuses_another_identity_for_a_held_run_and_a_second_config_in_a
     _run(other / "new", "seed5", [*TINY, "seed=5", "agent.noise_sigma=2.0"])  # a new seed, the row's other σ
     (other / "cartpole_swingup").rename(tmp_path / "moved")  # leave only seed 5's record
     with pytest.raises(ledger.LedgerError, match="a row holds one config"):
+        ledger.update(other, path)
+    assert len(ledger.read_ledger(path)) == 2
+
+
+def test_update_refuses_another_planner_config_for_a_held_run_and_other_episode_steps_in_a_row(two_runs, tmp_path):
+    runs = _copy_runs(two_runs, tmp_path)
+    path = tmp_path / "finished_runs.jsonl"
+    ledger.update(runs, path)
+    result = runs / "cartpole_swingup" / "seed0" / "result.json"
+    record = json.loads(result.read_text())
+    record["planner_config"]["temperature"] = 5.0  # the same identity, another Python-filled λ
+    result.write_text(json.dumps(record))
+    with pytest.raises(ledger.LedgerError, match="planner config"):
+        ledger.update(runs, path)
+    other = tmp_path / "other"
+    _run(other, "seed7", [*TINY, "seed=7", "episode_steps=2"])  # a new seed of the row, shorter episodes
+    with pytest.raises(ledger.LedgerError, match=r"differ in \['episode_steps'\]\): a row holds one config"):
         ledger.update(other, path)
     assert len(ledger.read_ledger(path)) == 2
 

@@ -8,23 +8,28 @@ in ``finished_runs.jsonl``: the env, row label, seed, metrics, code version, the
 result: :func:`soppi_gym.experiments.identity.run_identity`) and a hash of its resolved planner config (less
 the seed). That is
 what ``summary.md``'s paired tables need, and ``run.sh sweep`` skips a run the ledger holds only when the run it
-would start has the same identity: the app's own rule for a record in a run's folder, so the ledger resumes across
-commits of one ``soppi_gym`` version exactly as the app does.
+would start has the same identity *and* the same resolved planner config (the values the task's Python defaults
+fill in, which the identity does not see): the app's own rule for a record in a run's folder, so the ledger
+resumes across commits of one ``soppi_gym`` version exactly as the app does.
 
 Nothing stale is reused silently. ``update`` reads every record through the schema check (a damaged or
-incomplete one is left out, named) and refuses, naming the run and changing nothing, when:
+incomplete record, or one without an identity, is left out, named on stderr) and refuses, naming the run and
+changing nothing, when:
 
-- a record of a run the ledger holds (same env, label and seed) has another identity, or the same identity and
-  other metrics (the code's arithmetic changed: the run no longer reproduces, so the ledger's rows are stale);
-- one row would hold runs of two planner configs.
+- a record of a run the ledger holds (same env, label and seed) has another identity or planner config, or the
+  same ones and other metrics (the code's arithmetic changed: the run no longer reproduces, so the ledger's rows
+  are stale);
+- one row (env and label) would hold runs of other settings (identity less the seed, or planner config).
 
 Subcommands (``run.sh`` calls both)::
 
     .venv/bin/python results/walker_10s/ledger.py update              # add the finished records under $RUNS
     .venv/bin/python results/walker_10s/ledger.py has OVERRIDE...     # exit 0: the ledger holds this app run
 
-``has`` takes the app's command-line overrides (``hydra.*`` ones are ignored) and composes the app's config
-from them to compute the identity; exit status 1 means "not held: run it".
+``has`` takes the app's command-line overrides (``hydra.*`` ones are ignored), composes the app's config from
+them and builds the env and agent (a few seconds) to compute the identity and planner config; exit status 1
+means "not held: run it", 2 any failure (the ledger unreadable, a bad override). Updates take a lock beside the
+ledger (``.finished_runs.jsonl.lock``, git-ignored), and the ledger is written atomically.
 """
 
 from __future__ import annotations
@@ -41,12 +46,10 @@ from pathlib import Path
 from typing import Any
 
 from hydra import compose, initialize_config_module
-from omegaconf import OmegaConf
 
-import soppi_gym.experiments.app  # noqa: F401  (registers the app's resolvers, env ids and agents)
-from soppi_gym.experiments.identity import IDENTITY_KEYS, identity_hash, run_identity
-from soppi_gym.experiments.overrides import merge_agent_options
-from soppi_gym.experiments.results import RecordError, find_results, load_result
+from soppi_gym.experiments.app import run_fingerprint  # (importing the app registers its resolvers and env ids)
+from soppi_gym.experiments.identity import identity_hash, tag_nonfinite
+from soppi_gym.experiments.results import RecordError, find_results, load_result, to_jsonable
 
 ROOT = Path(__file__).resolve().parents[2]
 LEDGER = Path(os.environ.get("LEDGER", ROOT / "results" / "walker_10s" / "finished_runs.jsonl"))
@@ -122,7 +125,10 @@ def write_ledger(entries: Mapping[Key, Mapping[str, Any]], path: Path = LEDGER) 
     """Write the ledger atomically (a temporary file and a rename), one line per run, sorted by key."""
     lines = [json.dumps(entries[key], sort_keys=True, separators=(",", ":")) for key in sorted(entries)]
     temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    temporary.write_text("".join(f"{line}\n" for line in lines))
+    with open(temporary, "w") as handle:
+        handle.write("".join(f"{line}\n" for line in lines))
+        handle.flush()
+        os.fsync(handle.fileno())
     os.replace(temporary, path)
 
 
@@ -130,12 +136,22 @@ def _differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
     return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
 
 
+def row_settings(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """What every run of one row shares: the entry's identity less its seeds (the run's and the agent's) and
+    its planner config hash (the planner config is hashed less its seed already)."""
+    identity = {k: v for k, v in entry["identity"].items() if k != "seed"}
+    if isinstance(identity.get("agent"), dict):
+        identity["agent"] = {k: v for k, v in identity["agent"].items() if k != "seed"}
+    return {"identity": identity, "planner_config_hash": entry["planner_config_hash"]}
+
+
 def merge(entries: dict[Key, dict[str, Any]], new: Iterable[dict[str, Any]]) -> int:
     """Add ``new`` entries to ``entries`` in place, checking each against what is there; the number added.
 
     Raises:
-        LedgerError: a new entry has the key of a held one and another identity or other metrics, or its row
-            holds runs of another planner config.
+        LedgerError: a new entry has the key of a held one and another identity, planner config or metrics, or
+            its row (env and label) holds runs of other settings (:func:`row_settings`: e.g. other episode
+            steps or a planner config the task's Python defaults changed).
     """
     added = 0
     for entry in new:
@@ -148,17 +164,28 @@ def merge(entries: dict[Key, dict[str, Any]], new: Iterable[dict[str, Any]]) -> 
                     f"{key}: the ledger holds a run of identity {held['identity_hash']}, the record is "
                     f"{entry['identity_hash']} (they differ in {changed}); the ledger keeps one run per row and "
                     f"seed: delete its line from {LEDGER.name} to replace it")
+            if held["planner_config_hash"] != entry["planner_config_hash"]:
+                raise LedgerError(
+                    f"{key}: the ledger holds a run of planner config {held['planner_config_hash']}, the record "
+                    f"{entry['planner_config_hash']} (the same identity: a value the task's Python defaults fill "
+                    f"in changed); delete the row's lines from {LEDGER.name} and rerun it")
             if _without_timing(held) != _without_timing(entry):
                 raise LedgerError(
                     f"{key}: the record reran the ledger's run (identity {entry['identity_hash']}) with other "
                     f"metrics: the ledger has {_without_timing(held)}, the record {_without_timing(entry)}; the code's "
                     f"arithmetic changed, so every ledger entry of this page is stale: rerun them all")
             continue
+        settings = row_settings(entry)
         for other in entries.values():
-            if other["label"] == entry["label"] and other["planner_config_hash"] != entry["planner_config_hash"]:
-                raise LedgerError(
-                    f"{key}: its planner config ({entry['planner_config_hash']}) is not the one of the row's other "
-                    f"runs ({other['planner_config_hash']}, e.g. {entry_key(other)}): a row holds one config")
+            if other["env"] == entry["env"] and other["label"] == entry["label"]:
+                theirs = row_settings(other)
+                if theirs != settings:
+                    changed = _differences(theirs["identity"], settings["identity"])
+                    if theirs["planner_config_hash"] != settings["planner_config_hash"]:
+                        changed.append("planner config")
+                    raise LedgerError(
+                        f"{key}: its settings are not those of the row's other runs (e.g. {entry_key(other)}; they "
+                        f"differ in {changed}): a row holds one config")
         entries[key] = entry
         added += 1
     return added
@@ -177,15 +204,18 @@ def finished_entries(runs: Path) -> Iterator[dict[str, Any]]:
         except RecordError as error:
             print(f"left out: {error}", file=sys.stderr)
             continue
+        if not isinstance(record.get("identity"), dict):
+            print(f"left out: {path}: the record has no identity (made before records carried one)", file=sys.stderr)
+            continue
         yield entry_from_record(record, str(path))
 
 
 @contextmanager
-def locked(runs: Path) -> Iterator[None]:
-    """Hold an exclusive lock (a file in ``runs``) while the ledger is read, merged and written: two sweeps on two
-    cores update it."""
-    runs.mkdir(parents=True, exist_ok=True)
-    with open(runs / ".ledger.lock", "w") as handle:
+def locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock (``.<ledger name>.lock`` beside the ledger at ``path``, git-ignored) while the ledger
+    is read, merged and written: two sweeps on two cores update it."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(f".{path.name}.lock"), "w") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
         try:
             yield
@@ -195,7 +225,7 @@ def locked(runs: Path) -> Iterator[None]:
 
 def update(runs: Path = RUNS, path: Path = LEDGER) -> int:
     """Merge the finished records under ``runs`` into the ledger at ``path``; the number of runs added."""
-    with locked(runs):
+    with locked(path):
         entries = read_ledger(path)
         added = merge(entries, finished_entries(runs))
         if added:
@@ -203,21 +233,24 @@ def update(runs: Path = RUNS, path: Path = LEDGER) -> int:
     return added
 
 
-def identity_of(overrides: list[str]) -> dict[str, Any]:
-    """The identity of the app run that these command-line overrides start (``hydra.*`` overrides ignored)."""
+def fingerprint_of(overrides: list[str]) -> tuple[str, str]:
+    """``(identity hash, planner config hash)`` of the app run these command-line overrides start (``hydra.*``
+    overrides ignored): :func:`soppi_gym.experiments.app.run_fingerprint`, hashed as :func:`entry_from_record`
+    hashes a record (builds the env and agent: a few seconds)."""
     app_overrides = [o for o in overrides if not o.lstrip("+~").startswith("hydra.")]
     with initialize_config_module("soppi_gym.hydra_configs", version_base="1.3"):
         config = compose("config", overrides=app_overrides)
-    merged = merge_agent_options(config)
-    resolved = {k: OmegaConf.to_container(merged[k], resolve=True) if OmegaConf.is_config(merged[k]) else merged[k]
-                for k in IDENTITY_KEYS if k in merged}
-    return run_identity(resolved)
+    identity, planner_config = run_fingerprint(config)
+    as_stored = to_jsonable(tag_nonfinite(planner_config))  # as the record stores it (write_result)
+    return identity_hash(identity), digest(_without_seed(as_stored))
 
 
 def holds(overrides: list[str], path: Path = LEDGER) -> bool:
-    """Whether the ledger holds the run these overrides start (an entry of the same identity)."""
-    wanted = identity_hash(identity_of(overrides))
-    return any(entry["identity_hash"] == wanted for entry in read_ledger(path).values())
+    """Whether the ledger holds the run these overrides start: an entry of the same identity *and* the same
+    resolved planner config (the app's own rule before it skips a run: the identity alone misses the values the
+    task's Python defaults fill in)."""
+    wanted = fingerprint_of(overrides)
+    return any((entry["identity_hash"], entry["planner_config_hash"]) == wanted for entry in read_ledger(path).values())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -230,14 +263,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.command == "update":
-            added = update()
-            print(f"{LEDGER.name}: {added} run(s) added, {len(read_ledger())} held")
+            added = update(RUNS, LEDGER)
+            print(f"{LEDGER.name}: {added} run(s) added, {len(read_ledger(LEDGER))} held")
             return 0
-        held = holds(args.overrides)
+        held = holds(args.overrides, LEDGER)
         print(f"{LEDGER.name} {'holds' if held else 'does not hold'}: {' '.join(args.overrides)}")
         return 0 if held else 1
-    except LedgerError as error:
-        print(f"error: {error}", file=sys.stderr)
+    except Exception as error:  # exit 1 means "not held: run it": no failure may read so
+        print(f"error: {type(error).__name__}: {error}", file=sys.stderr)
         return 2
 
 

@@ -23,7 +23,7 @@ common=(+experiment=paper_walker episode_steps=1250 'env.kwargs={max_episode_ste
 if [[ $PART == tune ]]; then
   # the same budget as MPPI's σ and SOPPI's ε had (3 values, tuning seed 100, 300 steps, K = 64; results/paper_walker/run.sh)
   $RUN -m soppi_gym +experiment=tune_walker agent=posterior_soppi 'agent.svgd_step_size=0.1,0.3,1.0' \
-    hydra.launcher.n_jobs=1 hydra.sweep.dir=$RUNS/tune
+    hydra.launcher.n_jobs=1 hydra.sweep.dir=$OUT/tune_runs  # not under $RUNS: its seed-100 runs are no sweep row's
 fi
 
 # one app run (terrain seed agent K), unless the ledger holds it; its record then joins the ledger

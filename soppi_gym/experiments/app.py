@@ -64,6 +64,7 @@ __all__ = [
     "make_env",
     "resolved_planner_config",
     "run_experiment",
+    "run_fingerprint",
 ]
 
 log = logging.getLogger(__name__)
@@ -449,6 +450,22 @@ def compute_fields(agent: Any) -> dict[str, Any]:
     samples, horizon = getattr(config, "num_samples", None), getattr(config, "horizon", None)
     steps = int(samples) * int(horizon) if isinstance(samples, int) and isinstance(horizon, int) else None
     return {"train_env_steps": 0, "train_seconds": 0.0, "model_steps_per_control_step": steps}
+
+
+def run_fingerprint(cfg: Any) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """``(identity, resolved planner config)`` of the run the app config ``cfg`` starts, without running it: what
+    :func:`execute_run` compares with a record before it skips the run (the env and agent are built, so the task's
+    Python-filled values, e.g. a tuned σ in ``soppi_gym/envs/defaults``, are in the planner config; the planner
+    config is None for an SB3 policy). For a sweep's own ledger of finished runs (``results/walker_10s``)."""
+    config = _resolved(merge_agent_options(cfg))
+    _check_run_config(config)
+    env_config = config["env"]
+    env = make_env(env_config)
+    try:
+        agent = build_agent(config["agent"], env, cost=build_cost(env_config.get("cost"), env))
+        return run_identity(config), resolved_planner_config(agent)
+    finally:
+        env.close()
 
 
 def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
