@@ -15,7 +15,10 @@ import yaml
 from hydra import compose, initialize_config_module
 
 import soppi_gym
-from soppi_gym.experiments.app import execute_run, run_experiment
+from soppi_gym.agents import reference
+from soppi_gym.agents.reference import REFERENCE_DIR
+from soppi_gym.envs.mujoco_tasks import SHIPPED_WALKER_DYNAMICS
+from soppi_gym.experiments.app import execute_run, run_experiment, run_fingerprint
 from soppi_gym.experiments.identity import code_version, run_identity, select_run_dir
 from soppi_gym.experiments.report import load_runs, write_report
 from soppi_gym.experiments.results import RecordError, RunRecord, load_result, write_json_atomic, write_result
@@ -356,6 +359,46 @@ def test_a_retrained_file_at_the_same_path_is_another_run(tmp_path):
     first = run_identity(config)
     weights.write_bytes(b"two")
     assert run_identity(config) != first and first["files"]["gradient_weights"]
+
+
+WALKER_TINY = ["env=walker2d", "agent.num_samples=4", "agent.horizon=2", "episode_steps=1", "progress=false"]
+
+
+def test_the_task_default_assets_an_agent_loads_are_in_its_identity(tmp_path):
+    """Old code: the walker's shipped reference gait and learned gradient model (task defaults, named by no config
+    key) were in no identity, so a retrained shipped model silently reused the old records."""
+    mppi_config = _compose(["agent=mppi", *WALKER_TINY])
+    mppi, _ = run_fingerprint(mppi_config)
+    assert set(mppi["assets"]) == {"reference"}
+    assert run_identity(mppi_config) != mppi  # the resolvers' view, before the agent is built
+    assert mppi["assets"]["reference"] == run_identity(
+        mppi_config, assets={"reference": REFERENCE_DIR / "walker2d"})["assets"]["reference"]
+    soppi, _ = run_fingerprint(_compose(["agent=soppi", *WALKER_TINY]))
+    assert set(soppi["assets"]) == {"reference", "gradient_weights"}
+    assert soppi["assets"]["gradient_weights"] == run_identity(
+        mppi_config, assets={"gradient_weights": SHIPPED_WALKER_DYNAMICS})["assets"]["gradient_weights"]
+    # a file the config names is hashed once, under files
+    named, _ = run_fingerprint(_compose(["agent=mppi", *WALKER_TINY, f"agent.reference={REFERENCE_DIR / 'walker2d'}"]))
+    assert "assets" not in named and named["files"]["reference"] == mppi["assets"]["reference"]
+    with pytest.raises(ValueError, match=r"assets\['reference'\]"):
+        run_identity(mppi_config, assets={"reference": tmp_path / "missing"})
+
+
+def test_a_retrained_shipped_reference_is_another_run(tmp_path, monkeypatch):
+    """Old code: the second run logged "skipping" and returned the first gait's record."""
+    shipped = tmp_path / "assets" / "walker2d"
+    shutil.copytree(reference.REFERENCE_DIR / "walker2d", shipped)
+    monkeypatch.setattr(reference, "REFERENCE_DIR", shipped.parent)
+    cfg = _compose(["agent=mppi", *WALKER_TINY])
+    first = execute_run(cfg, tmp_path / "run")
+    assert not first.skipped and execute_run(cfg, tmp_path / "run").skipped
+    policy = shipped / "policy.json"
+    text = json.loads(policy.read_text())
+    text["retrained"] = True  # another export at the same path (any byte changes the digest)
+    policy.write_text(json.dumps(text))
+    second = execute_run(cfg, tmp_path / "run")
+    assert not second.skipped and second.run_dir == tmp_path / "run_1"
+    assert second.record["identity"]["assets"] != first.record["identity"]["assets"]
 
 
 def test_records_are_readable_by_others_sharing_the_folder(tmp_path):

@@ -124,7 +124,7 @@ class MPCAgent:
         self.state_from_env = task.state_from_env if task is not None and model is None else None
         task_cost = self.cost
         given_gradient_model, given_gradient_weights = gradient_model, gradient_weights
-        self.reference = self._make_reference(reference, reference_weight, task, trust_pickle)
+        self.reference, reference_file = self._make_reference(reference, reference_weight, task, trust_pickle)
         if self.reference is not None:
             self.cost = self.reference.wrap_cost(self.cost)
         if gradient_model is None and task is not None and task.gradient_model is not None and model is None:
@@ -159,6 +159,16 @@ class MPCAgent:
         self.planner = self.planner_class(config, self.model, self.cost, **planner_kwargs)
         if self.reference is not None:
             self.reference.attach(self.planner)
+        self.asset_files: dict[str, str] = {}
+        """The files this agent loaded, by role (``"reference"``: the reference policy's file or export folder;
+        ``"gradient_weights"``: the learned gradient model's weights), whether the user named them or the task's
+        defaults filled them in (the walker's shipped PPO gait and learned model): the experiments app hashes
+        them into a run's identity, so a retrained shipped model is another run."""
+        if reference_file is not None:
+            self.asset_files["reference"] = reference_file
+        uses_learned = self.planner_class.config_uses_gradients(config) and "gradient_model" not in given_planner_kwargs
+        if uses_learned and gradient_model == "learned" and gradient_weights is not None:
+            self.asset_files["gradient_weights"] = os.fspath(gradient_weights)
         self._plan_states: list[PlanState] = []
         self._logger: Any = None
         self._dump_every_step = True
@@ -186,10 +196,11 @@ class MPCAgent:
 
     @staticmethod
     def _make_reference(reference: Any, weight: float | None, task: PlanningTask | None,
-                        trust_pickle: bool = False) -> ReferenceTracker | None:
-        """The reference tracker: ``reference`` (a policy, path or function), or the one the task names."""
+                        trust_pickle: bool = False) -> tuple[ReferenceTracker | None, str | None]:
+        """``(tracker, file)``: the reference tracker of ``reference`` (a policy, path or function) or of the one
+        the task names, and the file or folder it was loaded from (None: none, or a policy object)."""
         if reference is False or (isinstance(reference, str) and reference.lower() in ("none", "false")):
-            return None
+            return None, None
         if task is not None and task.observation_from_state is not None:
             observation = task.observation_from_state
         else:
@@ -197,12 +208,14 @@ class MPCAgent:
                 return x
         if reference is None:
             if task is None or task.reference is None:
-                return None
+                return None, None
             # the task's shipped reference: a pickle-free export, loaded only when the agent uses it
             if weight is None:
                 weight = task.reference_weight
             reference, trust_pickle = default_reference_path(task.reference), False
-        return ReferenceTracker(reference, observation, 0.1 if weight is None else weight, trust_pickle=trust_pickle)
+        file = os.fspath(reference) if isinstance(reference, (str, os.PathLike)) else None
+        tracker = ReferenceTracker(reference, observation, 0.1 if weight is None else weight, trust_pickle=trust_pickle)
+        return tracker, file
 
     def _task_defaults(self, task: PlanningTask | None, given: dict[str, Any]) -> dict[str, Any]:
         """The task's tuned values for this agent's config class, given the user's keywords."""

@@ -463,7 +463,7 @@ def run_fingerprint(cfg: Any) -> tuple[dict[str, Any], dict[str, Any] | None]:
     env = make_env(env_config)
     try:
         agent = build_agent(config["agent"], env, cost=build_cost(env_config.get("cost"), env))
-        return run_identity(config), resolved_planner_config(agent)
+        return run_identity(config, assets=getattr(agent, "asset_files", None)), resolved_planner_config(agent)
     finally:
         env.close()
 
@@ -491,7 +491,7 @@ def execute_run(cfg: Any, output_dir: str | Path) -> RunOutcome:
     try:
         agent = build_agent(agent_config, env, cost=build_cost(env_config.get("cost"), env))
         planner_config = resolved_planner_config(agent)
-        identity = run_identity(config)
+        identity = run_identity(config, assets=getattr(agent, "asset_files", None))
         run_dir = select_run_dir(output_dir, identity, planner_config, check_planner=True)
         if run_dir != output_dir:
             log.warning("%s holds a record of other settings: this run goes to %s", output_dir, run_dir)

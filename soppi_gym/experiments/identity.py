@@ -1,7 +1,9 @@
 """What identifies a run, where its record goes, and which code made it.
 
 A run is identified by everything that decides its result (:func:`run_identity`): the resolved ``agent``
-and ``env`` configs, the ``seed``, ``episode_steps`` and the installed ``soppi_gym`` version. The app
+and ``env`` configs, the ``seed``, ``episode_steps``, the installed ``soppi_gym`` version and the content hashes
+of the files the agent reads (those the config names, and those the built agent loaded from its task's
+defaults, which only the app knows). The app
 (:func:`soppi_gym.experiments.app.run_experiment`) skips a run only when the folder's record has the same
 identity *and* the same resolved planner config; a folder holding a record of other settings is never
 reused: the run goes to the first free folder ``<folder>_1``, ``<folder>_2``, ... (rl-zoo's suffixes) or to
@@ -22,6 +24,7 @@ import hashlib
 import json
 import logging
 import math
+import os
 import subprocess
 from collections.abc import Mapping
 from importlib import metadata
@@ -125,9 +128,15 @@ def package_version() -> str:
         return soppi_gym.__version__
 
 
-def run_identity(config: Mapping[str, Any], version: str | None = None) -> dict[str, Any]:
+def run_identity(config: Mapping[str, Any], version: str | None = None,
+                 assets: Mapping[str, str | os.PathLike[str]] | None = None) -> dict[str, Any]:
     """What decides a run's result: the resolved ``agent``, ``env``, ``seed`` and ``episode_steps`` of an app
-    config, and the ``soppi_gym`` version (default: the installed one)."""
+    config, the ``soppi_gym`` version (default: the installed one), the content hashes of the files the agent
+    config names (``files``) and, given ``assets`` (the built agent's
+    :attr:`~soppi_gym.agents.base.MPCAgent.asset_files`: role -> path), the hashes of the files the agent loaded
+    that the config does not name (``assets``: a task's shipped reference gait or learned model), so a retrained
+    shipped model is another run. Only the app, which builds the agent, knows the ``assets``; the Hydra folder
+    resolvers, which run before anything is built, compare identities without them (:func:`select_run_dir`)."""
     if OmegaConf.is_config(config):
         config = OmegaConf.to_container(config, resolve=True)
     missing = [k for k in ("agent", "env", "seed") if k not in config]
@@ -138,7 +147,24 @@ def run_identity(config: Mapping[str, Any], version: str | None = None) -> dict[
     files = file_digests(config.get("agent") or {})
     if files:
         identity["files"] = files
+    loaded = {}
+    for role, path in sorted((assets or {}).items()):
+        digest = _digest(Path(path))
+        if digest is None:
+            raise ValueError(f"assets[{role!r}]: {path} holds no file; expected the file the agent loaded")
+        if files.get(role) != digest:  # a file the config names is in ``files`` already
+            loaded[role] = digest
+    if loaded:
+        identity["assets"] = loaded
     return _canonical(identity)
+
+
+def _same_run(stored: Mapping[str, Any], identity: Mapping[str, Any], *, with_assets: bool) -> bool:
+    # whether two identities are one run's; without ``with_assets`` as the Hydra resolvers can know it, before the
+    # agent is built (the loaded assets left out)
+    if not with_assets:
+        stored, identity = ({k: v for k, v in i.items() if k != "assets"} for i in (stored, identity))
+    return _canonical(stored) == _canonical(identity)
 
 
 def identity_hash(identity: Mapping[str, Any]) -> str:
@@ -150,9 +176,11 @@ def identity_hash(identity: Mapping[str, Any]) -> str:
 def record_matches(record: Mapping[str, Any], identity: Mapping[str, Any],
                    planner_config: Mapping[str, Any] | None = None, *, check_planner: bool = False) -> bool:
     """Whether a record was made by a run of this identity (and, with ``check_planner``, with this resolved
-    planner config). Records written before identities were stored are compared through their config."""
+    planner config). Records written before identities were stored are compared through their config. Without
+    ``check_planner`` (the Hydra resolvers' check, made before the agent is built) the identities' ``assets`` are
+    not compared either: the app compares them, with the planner config, once it has built the agent."""
     stored = _stored_identity(record)
-    if stored is None or _canonical(stored) != _canonical(identity):
+    if stored is None or not _same_run(stored, identity, with_assets=check_planner):
         return False
     return not check_planner or _canonical(record.get("planner_config")) == _canonical(planner_config)
 
@@ -207,7 +235,7 @@ def select_run_dir(base: str | Path, identity: Mapping[str, Any], planner_config
             if not isinstance(raw, dict) or raw.get("status") != "complete":
                 return folder  # torn or partial: a run in flight that was killed
             stored = _stored_identity(raw)
-            if stored is not None and _canonical(stored) == _canonical(identity):
+            if stored is not None and _same_run(stored, identity, with_assets=check_planner):
                 return folder  # this run's record, damaged: redone
             continue  # a damaged or newer-schema record of other settings: kept
         if record_matches(record, identity, planner_config, check_planner=check_planner):
