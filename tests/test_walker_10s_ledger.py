@@ -160,3 +160,22 @@ def test_update_leaves_out_a_damaged_record_and_rejects_a_damaged_ledger(two_run
     path.write_text(path.read_text() + "not json\n")
     with pytest.raises(ledger.LedgerError, match="not a ledger entry"):
         ledger.read_ledger(path)
+
+
+def test_summary_reports_no_test_where_the_difference_does_not_vary():
+    """Old code: a difference equal on every seed (SE = 0) printed a zero-width CI and an MDD of 0, and a metric
+    missing from a ledger row raised KeyError."""
+    spec = importlib.util.spec_from_file_location("walker_10s_summary", REPO / "results" / "walker_10s" / "summary.py")
+    summary = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(summary)
+    base = {s: {"walking_time": 10.0, "distance": 20.0 + s, "fell": 0.0, "stairs_climbed": 6.0, "ms_per_step": 1.0}
+            for s in range(4)}
+    other = {s: {**m, "walking_time": 9.0, "distance": m["distance"] + 0.1 * s * s} for s, m in base.items()}
+    del other[3]["fell"]
+    rows = {"SOPPI K=64": other, "MPPI K=64": base}
+    lines = summary.comparisons(rows)
+    walking = next(line for line in lines if "walking_time" in line)
+    assert walking.split("|")[4:9] == [" -1 ", " – ", " – ", " – ", " – "]
+    distance = next(line for line in lines if "distance" in line)
+    assert "[" in distance and " – |" not in distance.split("|")[5]
+    assert any("| 3 | 9 | – |" in line for line in summary.per_seed(rows))  # the missing fell shown as –

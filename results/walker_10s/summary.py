@@ -94,13 +94,13 @@ def comparisons(rows: dict[str, dict[int, dict]]) -> list[str]:
             continue
         seeds = sorted(set(rows[a]) & set(rows[b]))
         for metric in METRICS:
-            x = np.array([rows[a][s][metric] for s in seeds], dtype=float)
-            y = np.array([rows[b][s][metric] for s in seeds], dtype=float)
-            n = len(seeds)
-            if n < 3 or np.allclose(x, y):
-                out.append(f"| {a} vs {b} | {metric} ↑ | {n} | {fmt((x - y).mean()) if n else '–'} | – | – | – | – |")
+            x = np.array([rows[a][s].get(metric, math.nan) for s in seeds], dtype=float)
+            y = np.array([rows[b][s].get(metric, math.nan) for s in seeds], dtype=float)
+            n, d = len(seeds), x - y
+            if n < 3 or not np.all(np.isfinite(d)) or d.std(ddof=1) == 0:
+                # too few seeds, a missing metric, or one difference on every seed: no t-test to report
+                out.append(f"| {a} vs {b} | {metric} ↑ | {n} | {fmt(d.mean()) if n else '–'} | – | – | – | – |")
                 continue
-            d = x - y
             se = d.std(ddof=1) / math.sqrt(n)
             ci = stats.t.ppf(0.975, n - 1) * se
             mdd = (stats.t.ppf(0.95, n - 1) + stats.t.ppf(0.80, n - 1)) * se
@@ -109,8 +109,8 @@ def comparisons(rows: dict[str, dict[int, dict]]) -> list[str]:
             interval = f"[{fmt(d.mean() - ci)}, {fmt(d.mean() + ci)}]"
             out.append(f"| {a} vs {b} | {metric} ↑ | {n} | {fmt(d.mean())} | {interval} | {pval(better)} | "
                        f"{pval(worse)} | {fmt(mdd)} |")
-        fell_a = np.array([rows[a][s]["fell"] for s in seeds]) > 0
-        fell_b = np.array([rows[b][s]["fell"] for s in seeds]) > 0
+        fell_a = np.array([rows[a][s].get("fell", 0) for s in seeds]) > 0
+        fell_b = np.array([rows[b][s].get("fell", 0) for s in seeds]) > 0
         only_a, only_b = int((fell_a & ~fell_b).sum()), int((fell_b & ~fell_a).sum())
         discordant = only_a + only_b
         p_fewer = (float(stats.binomtest(only_b, discordant, 0.5, alternative="greater").pvalue) if discordant
@@ -125,9 +125,10 @@ def per_seed(rows: dict[str, dict[int, dict]]) -> list[str]:
            "|---|---|---|---|---|---|---|"]
     for name in ROWS.values():
         for seed, metrics in sorted(rows.get(name, {}).items()):
-            out.append(f"| {name} | {seed} | {fmt(metrics['walking_time'])} | {int(metrics['fell'])} | "
-                       f"{fmt(metrics['distance'])} | {fmt(metrics['stairs_climbed'])} | "
-                       f"{fmt(metrics['ms_per_step'])} |")
+            value = {m: metrics.get(m, math.nan) for m in
+                     ("walking_time", "fell", "distance", "stairs_climbed", "ms_per_step")}
+            out.append(f"| {name} | {seed} | {fmt(value['walking_time'])} | {fmt(value['fell'], 1)} | "
+                       f"{fmt(value['distance'])} | {fmt(value['stairs_climbed'])} | {fmt(value['ms_per_step'])} |")
     return out
 
 
