@@ -50,7 +50,7 @@ from soppi_gym.envs.defaults import TASK_DEFAULTS
 from soppi_gym.envs.defaults.block import read_block, write_block
 from soppi_gym.envs.defaults.common import tuned_keys
 from soppi_gym.envs.mujoco_tasks import env_name
-from soppi_gym.experiments.app import execute_run, make_env
+from soppi_gym.experiments.app import execute_run, make_env, run_fingerprint
 from soppi_gym.experiments.identity import code_version, identity_hash, package_version
 from soppi_gym.experiments.overrides import AGENT_OPTIONS, OverrideError, check_command_line, merge_agent_options
 from soppi_gym.experiments.results import write_json_atomic
@@ -317,9 +317,14 @@ def _run_config(cfg: DictConfig, seed: int, values: Mapping[str, Any], episode_s
 
 def _study_identity(cfg: DictConfig, settings: _Settings) -> dict[str, Any]:
     # what makes two tunings the same study (the budget is not part of it: a larger one resumes and adds trials)
+    # with the contents of the files the agent reads (named, or loaded from the task's defaults: a retrained shipped
+    # model is another study, never replayed trials)
     base = _run_config(cfg, settings.seeds[0], {}, settings.episode_steps)
     agent = {k: v for k, v in base["agent"].items() if k != "seed"}
-    return {"agent": agent, "env": base["env"], "seeds": settings.seeds, "episode_steps": settings.episode_steps,
+    identity, _ = run_fingerprint(base)
+    files = {key: identity[key] for key in ("files", "assets") if key in identity}
+    return {"agent": agent, "env": base["env"], **files, "seeds": settings.seeds,
+            "episode_steps": settings.episode_steps,
             "objective": settings.objective, "direction": settings.direction,
             "space": _space_record(settings.space), "sampler": settings.sampler,
             "sampler_seed": settings.sampler_seed, "soppi_gym": package_version()}

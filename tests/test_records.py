@@ -18,6 +18,7 @@ import soppi_gym
 from soppi_gym.agents import reference
 from soppi_gym.agents.reference import REFERENCE_DIR
 from soppi_gym.envs.mujoco_tasks import SHIPPED_WALKER_DYNAMICS
+from soppi_gym.envs.panda_push import SHIPPED_PUSH_DYNAMICS
 from soppi_gym.experiments.app import execute_run, run_experiment, run_fingerprint
 from soppi_gym.experiments.identity import code_version, run_identity, select_run_dir
 from soppi_gym.experiments.report import load_runs, write_report
@@ -399,6 +400,9 @@ def test_a_retrained_shipped_reference_is_another_run(tmp_path, monkeypatch):
     second = execute_run(cfg, tmp_path / "run")
     assert not second.skipped and second.run_dir == tmp_path / "run_1"
     assert second.record["identity"]["assets"] != first.record["identity"]["assets"]
+    # the report shows both gaits, each its own row (old code: one row, the retrained gait's run a "duplicate")
+    text = write_report(tmp_path, figures=False).read_text()
+    assert "duplicate" not in text and "2 complete runs in 2 rows" in text
 
 
 def test_records_are_readable_by_others_sharing_the_folder(tmp_path):
@@ -440,3 +444,34 @@ def test_write_atomically_leaves_the_old_file_whole_when_writing_fails(tmp_path)
     assert path.read_text() == "old" and sorted(p.name for p in path.parent.iterdir()) == ["f.txt"]
     write_atomically(path, lambda handle: handle.write(b"\x00new"), binary=True, mode=0o600)
     assert path.read_bytes() == b"\x00new" and path.stat().st_mode & 0o777 == 0o600
+
+
+def test_an_export_is_hashed_by_the_files_its_loader_reads(tmp_path):
+    """Old code: a config naming an export's policy.json hashed only that file (re-exported weights beside it were
+    the same run), an SB3 zip's <stem>_vecnormalize.pkl was not hashed, and a folder's notes were."""
+    export = tmp_path / "export"
+    shutil.copytree(REFERENCE_DIR / "walker2d", export)
+    config = {"agent": {"name": "sb3", "path": str(export / "policy.json")}, "env": {"name": "e"}, "seed": 0}
+    folder_config = {**config, "agent": {"name": "sb3", "path": str(export)}}
+    first, by_folder = run_identity(config), run_identity(folder_config)
+    assert first["files"]["path"] == by_folder["files"]["path"]  # one export, however it is named
+    (export / "CONVERSION.md").write_text("edited notes")
+    (export / "train_result.json").write_text("{}")
+    assert run_identity(config) == first and run_identity(folder_config) == by_folder
+    (export / "policy.pt").write_bytes((export / "policy.pt").read_bytes() + b"\0")
+    assert run_identity(config) != first and run_identity(folder_config) != by_folder
+    model = tmp_path / "ppo.zip"
+    model.write_bytes(b"zip")
+    zipped = {**config, "agent": {"name": "sb3", "path": str(model)}}
+    alone = run_identity(zipped)
+    (tmp_path / "ppo_vecnormalize.pkl").write_bytes(b"statistics")
+    assert run_identity(zipped) != alone
+
+
+def test_the_push_tasks_learned_model_is_in_its_identity():
+    """Old code: the push task plans with the shipped learned model (soppi_gym/assets/dynamics/panda_push.pt),
+    which no config key names: a rebuilt model reused the old records."""
+    identity, _ = run_fingerprint(_compose(["agent=mppi", "env=panda_push", "agent.num_samples=4", "agent.horizon=2",
+                                            "episode_steps=1", "progress=false"]))
+    assert identity["assets"]["dynamics"] == run_identity(
+        {"agent": {}, "env": {}, "seed": 0}, assets={"dynamics": SHIPPED_PUSH_DYNAMICS})["assets"]["dynamics"]

@@ -14,6 +14,7 @@ import hashlib
 import importlib.util
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -24,6 +25,7 @@ import pytest
 from hydra import compose, initialize_config_module
 
 import soppi_gym
+from soppi_gym.agents import reference
 from soppi_gym.core import MPPIConfig, SOPPIConfig
 from soppi_gym.envs.cartpole_swingup import CartPoleSwingUpEnv
 from soppi_gym.envs.defaults import TASK_DEFAULTS, cartpole_swingup
@@ -361,3 +363,20 @@ def test_the_cli_tunes_and_prints_the_values(tmp_path):
     assert "Hydra overrides: agent.sigma_fraction=" in result.stdout and "budget: 1 trials" in result.stdout
     saved = json.loads((tmp_path / "cli" / TUNED_FILE).read_text())
     assert saved["command"].startswith("python -m soppi_gym.tune budget=1") and saved["agent"] == "mppi"
+
+
+def test_a_retrained_shipped_reference_is_another_tuning(tmp_path, monkeypatch, episodes):
+    """Old code: the study identity held no file contents, so tuning again after the walker's shipped gait was
+    retrained replayed the old gait's trials (and write=true would have written values tuned for it)."""
+    shipped = tmp_path / "assets" / "walker2d"
+    shutil.copytree(reference.REFERENCE_DIR / "walker2d", shipped)
+    monkeypatch.setattr(reference, "REFERENCE_DIR", shipped.parent)
+    overrides = ["env=walker2d", "budget=1", "seeds=[100]", "episode_steps=1", "agent.num_samples=4",
+                 "agent.horizon=2", "progress=false"]
+    tune(_cfg(tmp_path / "tune", *overrides, small=False), agent_choice="mppi")
+    assert episodes.count == 1
+    weights = shipped / "policy.pt"
+    weights.write_bytes(weights.read_bytes() + b"\0")  # another export at the same path
+    with pytest.raises(TuneError, match="assets"):
+        tune(_cfg(tmp_path / "tune", *overrides, small=False), agent_choice="mppi")
+    assert episodes.count == 1

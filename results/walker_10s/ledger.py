@@ -163,7 +163,9 @@ def merge(entries: dict[Key, dict[str, Any]], new: Iterable[dict[str, Any]]) -> 
                 raise LedgerError(
                     f"{key}: the ledger holds a run of identity {held['identity_hash']}, the record is "
                     f"{entry['identity_hash']} (they differ in {changed}); the ledger keeps one run per row and "
-                    f"seed: delete its line from {LEDGER.name} to replace it")
+                    f"seed: to replace it, delete its line from {LEDGER.name} and move the other identity's run "
+                    f"folder out of $RUNS (the app keeps a record of other settings and writes the new run beside "
+                    f"it, in <folder>_1: both would be read again)")
             if held["planner_config_hash"] != entry["planner_config_hash"]:
                 raise LedgerError(
                     f"{key}: the ledger holds a run of planner config {held['planner_config_hash']}, the record "

@@ -161,9 +161,12 @@ class MPCAgent:
             self.reference.attach(self.planner)
         self.asset_files: dict[str, str] = {}
         """The files this agent loaded, by role (``"reference"``: the reference policy's file or export folder;
-        ``"gradient_weights"``: the learned gradient model's weights), whether the user named them or the task's
-        defaults filled them in (the walker's shipped PPO gait and learned model): the experiments app hashes
-        them into a run's identity, so a retrained shipped model is another run."""
+        ``"gradient_weights"``: the learned gradient model's weights; ``"dynamics"``: the task's learned planning
+        model), whether the user named them or the task's defaults filled them in (the walker's shipped PPO gait
+        and learned model, the push task's model): the experiments app hashes them into a run's identity, so a
+        retrained shipped model is another run."""
+        if model is None and task is not None and task.dynamics_file is not None:
+            self.asset_files["dynamics"] = task.dynamics_file
         if reference_file is not None:
             self.asset_files["reference"] = reference_file
         uses_learned = self.planner_class.config_uses_gradients(config) and "gradient_model" not in given_planner_kwargs

@@ -66,6 +66,8 @@ class PlanningTask:
         gradient_model, gradient_weights: the task's default gradient model (``"autograd"``, ``"finite_difference"``,
             ``"learned"``) and learned-model weights
             (the walker: ``"learned"`` with the shipped model), used when the agent is given none.
+        dynamics_file: the file ``dynamics`` was loaded from (a shipped learned model: the push task's), or None;
+            the experiments app hashes it into a run's identity (``MPCAgent.asset_files``).
     """
 
     dynamics: Dynamics
@@ -78,6 +80,7 @@ class PlanningTask:
     reference_weight: float | None = None
     gradient_model: str | None = None
     gradient_weights: str | None = None
+    dynamics_file: str | None = None
 
 
 @runtime_checkable

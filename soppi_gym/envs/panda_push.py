@@ -322,4 +322,5 @@ class PandaPushEnv(gym.Env, utils.EzPickle):
             cost=self.cost,
             state_from_observation=lambda observation: np.asarray(observation, dtype=np.float64)[:3],
             hyperparameters=tuned.hyperparameters,
+            dynamics_file=str(SHIPPED_PUSH_DYNAMICS),
         )

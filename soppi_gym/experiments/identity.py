@@ -34,6 +34,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 import soppi_gym
+from soppi_gym.agents.sb3_files import POLICY_FILE, STATISTICS_FILE, WEIGHTS_FILE, is_safe_export, vecnormalize_path
 from soppi_gym.experiments.overrides import job_folder_name, merge_agent_options
 from soppi_gym.experiments.results import RESULT_FILE, RecordError, load_record, to_jsonable
 
@@ -41,6 +42,7 @@ __all__ = [
     "IDENTITY_KEYS",
     "code_version",
     "file_digests",
+    "files_read",
     "identity_hash",
     "record_matches",
     "run_identity",
@@ -93,9 +95,24 @@ def _canonical(value: Any) -> Any:
 _FILE_KEYS = ("path", "gradient_weights", "reference", "vecnormalize")  # agent keys that may name files
 
 
+def files_read(path: str | os.PathLike[str]) -> list[Path]:
+    """The files a loader reads for ``path``: of a pickle-free policy export (its folder or its ``policy.json``)
+    the policy, weights and observation statistics (not its notes, ``train_result.json`` or ``CONVERSION.md``, so
+    editing those is no other run); of an SB3 ``.zip`` the zip and the ``<stem>_vecnormalize.pkl`` the agent picks
+    up beside it; of another file the file; of another folder all its files. Empty when nothing is there."""
+    path = Path(path)
+    if is_safe_export(path):
+        folder = path.parent if path.name == POLICY_FILE and path.is_file() else path
+        return [f for f in (folder / POLICY_FILE, folder / WEIGHTS_FILE, folder / STATISTICS_FILE) if f.is_file()]
+    if path.is_file():
+        statistics = vecnormalize_path(path) if path.name.endswith(".zip") else None
+        return [path] + ([statistics] if statistics is not None and statistics.is_file() else [])
+    return sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else []
+
+
 def _digest(path: Path) -> str | None:
-    # sha256 of a file, or of a folder's files (a pickle-free policy export); None when nothing is there
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path] if path.is_file() else []
+    # sha256 of the files a loader reads for ``path`` (files_read); None when nothing is there
+    files = files_read(path)
     if not files:
         return None
     sha = hashlib.sha256()
@@ -109,7 +126,8 @@ def _digest(path: Path) -> str | None:
 
 def file_digests(agent_config: Mapping[str, Any]) -> dict[str, str]:
     """Content hashes of the files an agent config names (``path``, ``gradient_weights``, ``reference``,
-    ``vecnormalize``), so a retrained model at the same path is a different run."""
+    ``vecnormalize``) and of those loaded with them (:func:`files_read`), so a retrained model at the same path is
+    a different run."""
     out = {}
     for key in _FILE_KEYS:
         value = agent_config.get(key) if isinstance(agent_config, Mapping) else None

@@ -226,13 +226,14 @@ _LENGTH_KEY = "episode_steps"
 def _settings(run: dict[str, Any]) -> dict[str, Any]:
     # everything that defines a row, flattened to dotted keys: the agent's settings but its seed and label,
     # the env, the configured episode length, and what the identity adds (the resolved planner config, the
-    # package version, the files' contents), so a rerun under changed defaults is a row of its own, never a
-    # duplicate
+    # package version, the contents of the files named and of the task-default ones loaded), so a rerun under
+    # changed defaults or a retrained shipped model is a row of its own, never a duplicate
     config = run["config"]
     agent = {k: v for k, v in config.get("agent", {}).items() if k not in ("seed", "label")}
     planner = {k: v for k, v in (run.get("planner_config") or {}).items() if k != "seed"}
     identity = run.get("identity") or {}
-    extra = {"planner": planner, "version": identity.get("soppi_gym"), "files": identity.get("files")}
+    extra = {"planner": planner, "version": identity.get("soppi_gym"), "files": identity.get("files"),
+             "assets": identity.get("assets")}
     return {**_flatten({**agent, "env": config.get("env") or {}, **{k: v for k, v in extra.items() if v}}),
             _LENGTH_KEY: configured_steps(run)}
 
