@@ -46,12 +46,14 @@ from tqdm.auto import tqdm
 
 from soppi_gym.__main__ import objective_value
 from soppi_gym.agents import AGENTS
+from soppi_gym.agents.reference import default_reference_path
+from soppi_gym.core.task import get_planning_task
 from soppi_gym.envs.defaults import TASK_DEFAULTS
 from soppi_gym.envs.defaults.block import read_block, write_block
 from soppi_gym.envs.defaults.common import tuned_keys
 from soppi_gym.envs.mujoco_tasks import env_name
 from soppi_gym.experiments.app import execute_run, make_env, run_fingerprint
-from soppi_gym.experiments.identity import code_version, identity_hash, package_version
+from soppi_gym.experiments.identity import code_version, content_digest, identity_hash, package_version
 from soppi_gym.experiments.overrides import AGENT_OPTIONS, OverrideError, check_command_line, merge_agent_options
 from soppi_gym.experiments.results import write_json_atomic
 from soppi_gym.experiments.significance import HIGHER_IS_BETTER
@@ -317,17 +319,36 @@ def _run_config(cfg: DictConfig, seed: int, values: Mapping[str, Any], episode_s
 
 def _study_identity(cfg: DictConfig, settings: _Settings) -> dict[str, Any]:
     # what makes two tunings the same study (the budget is not part of it: a larger one resumes and adds trials)
-    # with the contents of the files the agent reads (named, or loaded from the task's defaults: a retrained shipped
-    # model is another study, never replayed trials)
+    # with the contents of the files the agent config names (the base config with the fixed values) and of every
+    # file the env's task offers by default, whether the base config loads it or not (a searched value may: grad_mode,
+    # svgd_steps), so a retrained shipped model is another study, never replayed trials
     base = _run_config(cfg, settings.seeds[0], {}, settings.episode_steps)
     agent = {k: v for k, v in base["agent"].items() if k != "seed"}
-    identity, _ = run_fingerprint(base)
-    files = {key: identity[key] for key in ("files", "assets") if key in identity}
+    fixed = {p.name: p.spec for p in settings.space.values() if p.fixed}
+    identity, _ = run_fingerprint(_run_config(cfg, settings.seeds[0], fixed, settings.episode_steps))
+    files = {key: value for key, value in (("files", identity.get("files")), ("task_files", _task_files(base["env"])))
+             if value}
     return {"agent": agent, "env": base["env"], **files, "seeds": settings.seeds,
             "episode_steps": settings.episode_steps,
             "objective": settings.objective, "direction": settings.direction,
             "space": _space_record(settings.space), "sampler": settings.sampler,
             "sampler_seed": settings.sampler_seed, "soppi_gym": package_version()}
+
+
+def _task_files(env_config: Mapping[str, Any]) -> dict[str, str]:
+    # digests of the files the env's planning task offers an agent by default (reference gait, learned models)
+    env = make_env(env_config)
+    try:
+        try:
+            task = get_planning_task(env)
+        except TypeError:  # an env no planner can plan for: no task files
+            return {}
+        paths = {"dynamics": task.dynamics_file, "gradient_weights": task.gradient_weights,
+                 "reference": default_reference_path(task.reference) if task.reference is not None else None}
+        digests = {role: content_digest(path) for role, path in paths.items() if path is not None}
+        return {role: digest for role, digest in digests.items() if digest is not None}
+    finally:
+        env.close()
 
 
 def _trial_path(out: Path, number: int) -> Path:

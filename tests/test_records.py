@@ -466,6 +466,19 @@ def test_an_export_is_hashed_by_the_files_its_loader_reads(tmp_path):
     alone = run_identity(zipped)
     (tmp_path / "ppo_vecnormalize.pkl").write_bytes(b"statistics")
     assert run_identity(zipped) != alone
+    # a model file of another name: SB3's loader picks up its statistics the same way
+    other = tmp_path / "policy.sb3"
+    other.write_bytes(b"model")
+    named = {**config, "agent": {"name": "sb3", "path": str(other)}}
+    before = run_identity(named)
+    (tmp_path / "policy.sb3_vecnormalize.pkl").write_bytes(b"statistics")
+    assert run_identity(named) != before
+    # statistics the config names itself: the ones beside the model are not read, so not hashed
+    own = {**config, "agent": {"name": "sb3", "path": str(model), "vecnormalize": str(tmp_path / "mine.pkl")}}
+    (tmp_path / "mine.pkl").write_bytes(b"mine")
+    before = run_identity(own)
+    (tmp_path / "ppo_vecnormalize.pkl").write_bytes(b"other statistics")
+    assert run_identity(own) == before
 
 
 def test_the_push_tasks_learned_model_is_in_its_identity():

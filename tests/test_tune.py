@@ -375,8 +375,12 @@ def test_a_retrained_shipped_reference_is_another_tuning(tmp_path, monkeypatch, 
                  "agent.horizon=2", "progress=false"]
     tune(_cfg(tmp_path / "tune", *overrides, small=False), agent_choice="mppi")
     assert episodes.count == 1
+    # every file the task offers is in the study, the learned model MPPI does not load included (a searched value,
+    # grad_mode or svgd_steps, may load it in some trials)
+    study = json.loads((tmp_path / "tune" / "trials" / "trial_0000.json").read_text())["study"]
+    assert set(study["task_files"]) == {"reference", "gradient_weights"}
     weights = shipped / "policy.pt"
     weights.write_bytes(weights.read_bytes() + b"\0")  # another export at the same path
-    with pytest.raises(TuneError, match="assets"):
+    with pytest.raises(TuneError, match="task_files"):
         tune(_cfg(tmp_path / "tune", *overrides, small=False), agent_choice="mppi")
     assert episodes.count == 1

@@ -41,6 +41,7 @@ from soppi_gym.experiments.results import RESULT_FILE, RecordError, load_record,
 __all__ = [
     "IDENTITY_KEYS",
     "code_version",
+    "content_digest",
     "file_digests",
     "files_read",
     "identity_hash",
@@ -95,24 +96,32 @@ def _canonical(value: Any) -> Any:
 _FILE_KEYS = ("path", "gradient_weights", "reference", "vecnormalize")  # agent keys that may name files
 
 
-def files_read(path: str | os.PathLike[str]) -> list[Path]:
+def files_read(path: str | os.PathLike[str], statistics: bool = True) -> list[Path]:
     """The files a loader reads for ``path``: of a pickle-free policy export (its folder or its ``policy.json``)
     the policy, weights and observation statistics (not its notes, ``train_result.json`` or ``CONVERSION.md``, so
-    editing those is no other run); of an SB3 ``.zip`` the zip and the ``<stem>_vecnormalize.pkl`` the agent picks
-    up beside it; of another file the file; of another folder all its files. Empty when nothing is there."""
+    editing those is no other run); of another file the file and the ``<stem>_vecnormalize.pkl`` an SB3 agent
+    picks up beside a model file; of another folder all its files. ``statistics=False``: without the statistics
+    files beside the model (the agent config names its own ``vecnormalize``). Empty when nothing is there."""
     path = Path(path)
     if is_safe_export(path):
         folder = path.parent if path.name == POLICY_FILE and path.is_file() else path
-        return [f for f in (folder / POLICY_FILE, folder / WEIGHTS_FILE, folder / STATISTICS_FILE) if f.is_file()]
+        names = (POLICY_FILE, WEIGHTS_FILE, STATISTICS_FILE) if statistics else (POLICY_FILE, WEIGHTS_FILE)
+        return [folder / name for name in names if (folder / name).is_file()]
     if path.is_file():
-        statistics = vecnormalize_path(path) if path.name.endswith(".zip") else None
-        return [path] + ([statistics] if statistics is not None and statistics.is_file() else [])
+        beside = vecnormalize_path(path)
+        return [path] + ([beside] if statistics and beside.is_file() else [])
     return sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else []
 
 
-def _digest(path: Path) -> str | None:
+def content_digest(path: str | os.PathLike[str], statistics: bool = True) -> str | None:
+    """A short sha256 (16 hex digits) of the files a loader reads for ``path`` (:func:`files_read`, their names
+    and contents); None when nothing is there."""
+    return _digest(Path(path), statistics)
+
+
+def _digest(path: Path, statistics: bool = True) -> str | None:
     # sha256 of the files a loader reads for ``path`` (files_read); None when nothing is there
-    files = files_read(path)
+    files = files_read(path, statistics)
     if not files:
         return None
     sha = hashlib.sha256()
@@ -129,10 +138,12 @@ def file_digests(agent_config: Mapping[str, Any]) -> dict[str, str]:
     ``vecnormalize``) and of those loaded with them (:func:`files_read`), so a retrained model at the same path is
     a different run."""
     out = {}
+    named_statistics = isinstance(agent_config, Mapping) and bool(agent_config.get("vecnormalize"))
     for key in _FILE_KEYS:
         value = agent_config.get(key) if isinstance(agent_config, Mapping) else None
         if isinstance(value, str) and value and value.lower() not in ("none", "false"):
-            digest = _digest(Path(value))
+            # agent.path's statistics beside it are read only when the config names none (SB3Agent.load)
+            digest = _digest(Path(value), statistics=not (key == "path" and named_statistics))
             if digest is not None:
                 out[key] = digest
     return out
