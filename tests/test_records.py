@@ -460,19 +460,13 @@ def test_an_export_is_hashed_by_the_files_its_loader_reads(tmp_path):
     assert run_identity(config) == first and run_identity(folder_config) == by_folder
     (export / "policy.pt").write_bytes((export / "policy.pt").read_bytes() + b"\0")
     assert run_identity(config) != first and run_identity(folder_config) != by_folder
+    # an SB3 zip, and a model file of another name: SB3's loader picks up the statistics beside either
+    for name, statistics in (("ppo.zip", "ppo_vecnormalize.pkl"), ("policy.sb3", "policy.sb3_vecnormalize.pkl")):
+        (tmp_path / name).write_bytes(b"model")
+        alone = run_identity(named := {**config, "agent": {"name": "sb3", "path": str(tmp_path / name)}})
+        (tmp_path / statistics).write_bytes(b"statistics")
+        assert run_identity(named) != alone, name
     model = tmp_path / "ppo.zip"
-    model.write_bytes(b"zip")
-    zipped = {**config, "agent": {"name": "sb3", "path": str(model)}}
-    alone = run_identity(zipped)
-    (tmp_path / "ppo_vecnormalize.pkl").write_bytes(b"statistics")
-    assert run_identity(zipped) != alone
-    # a model file of another name: SB3's loader picks up its statistics the same way
-    other = tmp_path / "policy.sb3"
-    other.write_bytes(b"model")
-    named = {**config, "agent": {"name": "sb3", "path": str(other)}}
-    before = run_identity(named)
-    (tmp_path / "policy.sb3_vecnormalize.pkl").write_bytes(b"statistics")
-    assert run_identity(named) != before
     # statistics the config names itself: the ones beside the model are not read, so not hashed
     own = {**config, "agent": {"name": "sb3", "path": str(model), "vecnormalize": str(tmp_path / "mine.pkl")}}
     (tmp_path / "mine.pkl").write_bytes(b"mine")
