@@ -116,11 +116,6 @@ def files_read(path: str | os.PathLike[str], statistics: bool = True) -> list[Pa
 def content_digest(path: str | os.PathLike[str], statistics: bool = True) -> str | None:
     """A short sha256 (16 hex digits) of the files a loader reads for ``path`` (:func:`files_read`, their names
     and contents); None when nothing is there."""
-    return _digest(Path(path), statistics)
-
-
-def _digest(path: Path, statistics: bool = True) -> str | None:
-    # sha256 of the files a loader reads for ``path`` (files_read); None when nothing is there
     files = files_read(path, statistics)
     if not files:
         return None
@@ -143,7 +138,7 @@ def file_digests(agent_config: Mapping[str, Any]) -> dict[str, str]:
         value = agent_config.get(key) if isinstance(agent_config, Mapping) else None
         if isinstance(value, str) and value and value.lower() not in ("none", "false"):
             # agent.path's statistics beside it are read only when the config names none (SB3Agent.load)
-            digest = _digest(Path(value), statistics=not (key == "path" and named_statistics))
+            digest = content_digest(value, statistics=not (key == "path" and named_statistics))
             if digest is not None:
                 out[key] = digest
     return out
@@ -178,7 +173,7 @@ def run_identity(config: Mapping[str, Any], version: str | None = None,
         identity["files"] = files
     loaded = {}
     for role, path in sorted((assets or {}).items()):
-        digest = _digest(Path(path))
+        digest = content_digest(path)
         if digest is None:
             raise ValueError(f"assets[{role!r}]: {path} holds no file; expected the file the agent loaded")
         if files.get(role) != digest:  # a file the config names is in ``files`` already
